@@ -1,0 +1,320 @@
+"""Parameter specifications: the one place each parameter is defined.
+
+Every parameter of every node is declared here once, with its type, unit, default and
+rule. The ROS nodes declare their parameters from these specs (with descriptors), the
+offline simulator and the tests load YAML files through :func:`validate`, and the
+README's parameter tables are generated from them (``python -m rlfj_control.core.params``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+
+class ParameterError(ValueError):
+    """A parameter value broke the rule of its spec; the message names both."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, type, unit, default and the rule a value must keep.
+
+    ``kind`` is one of ``'double'``, ``'integer'``, ``'bool'``, ``'string'``,
+    ``'double_array'``, ``'string_array'``. ``length`` constrains arrays: ``'joints'``
+    (one entry per joint), ``'actuators'`` (one per actuator, i = 1, 2), an int, or None.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    min_exclusive: bool = False
+    choices: tuple[str, ...] = field(default=())
+    length: str | int | None = None
+
+    def rule(self) -> str:
+        """Human-readable rule, as quoted in errors and docs."""
+        parts = []
+        if self.minimum is not None:
+            parts.append(f"{'>' if self.min_exclusive else '>='} {self.minimum:g}")
+        if self.maximum is not None:
+            parts.append(f'<= {self.maximum:g}')
+        if self.choices:
+            parts.append('one of ' + ', '.join(self.choices))
+        if self.length == 'joints':
+            parts.append('one entry per joint')
+        elif self.length == 'actuators':
+            parts.append('two entries (actuator 1, actuator 2)')
+        elif isinstance(self.length, int):
+            parts.append(f'{self.length} entries')
+        if self.kind.endswith('array') and self.length is None:
+            parts.append('non-empty')
+        return ', '.join(parts) if parts else 'any'
+
+
+def _check_number(spec: ParamSpec, x: Any, where: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ParameterError(f"parameter '{spec.name}'{where}: expected a number, got {x!r}")
+    x = float(x)
+    if not math.isfinite(x):
+        raise ParameterError(f"parameter '{spec.name}'{where}: must be finite, got {x!r}")
+    if spec.minimum is not None:
+        bad = x <= spec.minimum if spec.min_exclusive else x < spec.minimum
+        if bad:
+            raise ParameterError(
+                f"parameter '{spec.name}'{where} = {x:g} breaks the rule: {spec.rule()}")
+    if spec.maximum is not None and x > spec.maximum:
+        raise ParameterError(
+            f"parameter '{spec.name}'{where} = {x:g} breaks the rule: {spec.rule()}")
+    return x
+
+
+def check_value(spec: ParamSpec, value: Any, n_joints: int | None = None) -> Any:
+    """Return ``value`` converted to the spec's type, or raise :class:`ParameterError`."""
+    kind = spec.kind
+    if kind == 'double':
+        return _check_number(spec, value, '')
+    if kind == 'integer':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f"parameter '{spec.name}': expected an integer, got {value!r}")
+        _check_number(spec, value, '')
+        return int(value)
+    if kind == 'bool':
+        if not isinstance(value, bool):
+            raise ParameterError(f"parameter '{spec.name}': expected true or false, got {value!r}")
+        return value
+    if kind == 'string':
+        if not isinstance(value, str):
+            raise ParameterError(f"parameter '{spec.name}': expected a string, got {value!r}")
+        if spec.choices and value not in spec.choices:
+            raise ParameterError(
+                f"parameter '{spec.name}' = {value!r} breaks the rule: {spec.rule()}")
+        return value
+    if kind in ('double_array', 'string_array'):
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise ParameterError(f"parameter '{spec.name}': expected a list, got {value!r}")
+        values = list(value)
+        want = {'joints': n_joints, 'actuators': 2}.get(spec.length, spec.length) \
+            if isinstance(spec.length, str) else spec.length
+        if want is not None and len(values) != want:
+            raise ParameterError(
+                f"parameter '{spec.name}' has {len(values)} entries, the rule is: {spec.rule()}"
+                + (f' ({want})' if spec.length == 'joints' else ''))
+        if not values:
+            raise ParameterError(f"parameter '{spec.name}' is empty, the rule is: {spec.rule()}")
+        if kind == 'double_array':
+            return [_check_number(spec, x, f'[{i}]') for i, x in enumerate(values)]
+        for i, x in enumerate(values):
+            if not isinstance(x, str) or not x:
+                raise ParameterError(
+                    f"parameter '{spec.name}'[{i}]: expected a non-empty string, got {x!r}")
+        if len(set(values)) != len(values):
+            raise ParameterError(f"parameter '{spec.name}': entries must be unique, got {values}")
+        return values
+    raise AssertionError(f'unknown parameter kind {kind!r}')
+
+
+def validate(specs: Sequence[ParamSpec], values: Mapping[str, Any],
+             section: str = '') -> dict[str, Any]:
+    """Check a whole parameter set against ``specs``; fill in defaults.
+
+    Unknown names are refused (a typo in a YAML file must not pass silently). Arrays with
+    one entry per joint are checked against the length of ``joints``.
+    """
+    by_name = {s.name: s for s in specs}
+    unknown = sorted(set(values) - set(by_name))
+    if unknown:
+        where = f' in {section}' if section else ''
+        raise ParameterError(f"unknown parameter(s){where}: {', '.join(unknown)}; "
+                             f"known: {', '.join(sorted(by_name))}")
+    out: dict[str, Any] = {}
+    joints_spec = by_name.get('joints')
+    n_joints = None
+    if joints_spec is not None:
+        out['joints'] = check_value(joints_spec, values.get('joints', joints_spec.default))
+        n_joints = len(out['joints'])
+    for spec in specs:
+        if spec.name == 'joints':
+            continue
+        out[spec.name] = check_value(spec, values.get(spec.name, spec.default), n_joints)
+    return out
+
+
+def _per_actuator(name: str, default: float, unit: str, description: str,
+                  positive: bool) -> tuple[ParamSpec, ParamSpec]:
+    """The same per-joint parameter for actuator 1 and actuator 2 ('{i}' is replaced)."""
+    return tuple(ParamSpec(name.format(i=i), 'double_array', [default], unit,
+                           description.format(i=i) + ' One entry per joint.',
+                           minimum=0.0, min_exclusive=positive, length='joints')
+                 for i in (1, 2))
+
+
+PI_2 = math.pi / 2
+
+# --- The RLFJ model (2.1)-(2.3): the plant's truth and the controller's nominal model. ---
+MODEL_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('joints', 'string_array', ['joint1'], '-',
+              'Joint names, in the order of every per-joint array.'),
+    ParamSpec('model', 'string', 'single_link', '-',
+              "Link dynamics: 'single_link' (Section V: M = m L^2, V_m = 0, G = m g L sin q "
+              "or cos q).", choices=('single_link',)),
+    ParamSpec('link_mass_kg', 'double_array', [1.0], 'kg',
+              'Link mass M of (5.1) (point mass at the link tip).',
+              minimum=0.0, min_exclusive=True, length='joints'),
+    ParamSpec('link_length_m', 'double_array', [1.0], 'm', 'Link length L of (5.1).',
+              minimum=0.0, min_exclusive=True, length='joints'),
+    ParamSpec('gravity_mps2', 'double', 9.8, 'm/s^2', 'Gravity G of (5.1).', minimum=0.0),
+    ParamSpec('gravity_convention', 'string', 'sin', '-',
+              "Gravity torque of the single link: 'sin' (G(q) = m g L sin q, q = 0 hanging "
+              "down, q = pi/2 horizontal) or 'cos' (G(q) = m g L cos q). The paper does not say.",
+              choices=('sin', 'cos')),
+    *_per_actuator('J{i}_kgm2', 1.0, 'kg m^2', 'Rotor inertia J_{i} of actuator {i} (2.2)-(2.3).',
+                   positive=True),
+    *_per_actuator('B{i}_Nms_per_rad', 1.0, 'N m s/rad',
+                   'Rotor damping B_{i} of actuator {i} (2.2)-(2.3).', positive=False),
+    *_per_actuator('K{i}_Nm_per_rad', 10.0, 'N m/rad',
+                   'Transmission stiffness K_{i} of actuator {i} (2.1).', positive=True),
+    *_per_actuator('gear_ratio_{i}', 1.0, '-',
+                   'Gear ratio Gamma_{i} of actuator {i} (2.1); K_bar_{i} = K_{i} Gamma_{i} (2.4).',
+                   positive=True),
+)
+
+# --- Plant simulator node (rlfj_sim.nodes.plant). ---
+PLANT_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
+    ParamSpec('mode', 'string', 'lockstep', '-',
+              "Timing: 'lockstep' (time advances when the command answering the current state "
+              "has arrived) or 'realtime' (wall-clock timer at 1/dt_s).",
+              choices=('lockstep', 'realtime')),
+    ParamSpec('dt_s', 'double', 0.001, 's',
+              'Sample period: one state published and one command held (ZOH) per step.',
+              minimum=1e-6, maximum=1.0),
+    ParamSpec('substeps', 'integer', 1, '-',
+              'RK4 integration steps per sample period.', minimum=1, maximum=1000),
+    ParamSpec('duration_s', 'double', 10.0, 's',
+              'Simulated time to run, then stop and exit; 0 runs until shut down.', minimum=0.0),
+    ParamSpec('torque_limit_Nm', 'double_array', [50.0, 50.0], 'N m',
+              'Torque limit of actuators 1 and 2: applied torque is clipped to +/- this.',
+              minimum=0.0, min_exclusive=True, length='actuators'),
+    ParamSpec('T_L_amplitude_Nm', 'double', 0.1, 'N m',
+              'Link disturbance T_L = a sin(w t) of (5.3), on every joint.', minimum=0.0),
+    ParamSpec('T_L_frequency_rad_s', 'double', 10.0, 'rad/s', 'Frequency w of T_L (5.3).',
+              minimum=0.0),
+    ParamSpec('T_m_amplitude_Nm', 'double', 0.1, 'N m',
+              'Actuator disturbance T_mi = a sin(w t) of (5.3), on every actuator.', minimum=0.0),
+    ParamSpec('T_m_frequency_rad_s', 'double', 10.0, 'rad/s', 'Frequency w of T_mi (5.3).',
+              minimum=0.0),
+    ParamSpec('q0_rad', 'double_array', [PI_2], 'rad',
+              'Initial link position; the rotors start at zero windup, q_mi = q / Gamma_i.',
+              length='joints'),
+    ParamSpec('dq0_rad_s', 'double_array', [1.0], 'rad/s',
+              'Initial link velocity; the rotors start at dq_mi = dq / Gamma_i.',
+              length='joints'),
+    ParamSpec('start_subscribers', 'integer', 1, '-',
+              'Lockstep: the number of subscribers joint_states must have before step 0 '
+              'is published (the controller; bringup adds the recorder).', minimum=0, maximum=64),
+)
+
+# --- Robust controller node (rlfj_control.nodes.controller). ---
+CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
+    ParamSpec('law', 'string', 'robust', '-',
+              "Control law: 'robust', the paper's (3.15)-(3.17).", choices=('robust',)),
+    ParamSpec('derivative_mode', 'string', 'zero', '-',
+              "How u_L_dot and u_eta_dot enter (3.10), (3.14): 'zero' is the paper's "
+              "simulation shortcut (Section V).", choices=('zero',)),
+    ParamSpec('rate_hz', 'double', 1000.0, 'Hz',
+              'Rate the controller is sampled at (one command per state).',
+              minimum=0.0, min_exclusive=True),
+    ParamSpec('alpha_per_s', 'double', 5.0, '1/s', 'alpha of the filtered error r_L (3.2).',
+              minimum=0.0, min_exclusive=True),
+    ParamSpec('k_L', 'double', 110.0, '-', 'Gain k_L of u_L (3.15).',
+              minimum=0.0, min_exclusive=True),
+    ParamSpec('k_eta', 'double_array', [5.0, 5.0], '-', 'Gains k_eta_i of u_eta_i (3.15).',
+              minimum=0.0, min_exclusive=True, length='actuators'),
+    ParamSpec('k_pi', 'double_array', [5.0, 5.0], '-', 'Gains k_pi_i of u_mi (3.15).',
+              minimum=0.0, min_exclusive=True, length='actuators'),
+    ParamSpec('eps_L', 'double', 0.01, '-', 'epsilon_L of v_L (3.17).',
+              minimum=0.0, min_exclusive=True),
+    ParamSpec('eps_eta', 'double_array', [0.1, 0.1], '-', 'epsilon_eta_i of v_eta_i (3.17).',
+              minimum=0.0, min_exclusive=True, length='actuators'),
+    ParamSpec('eps_pi', 'double_array', [0.1, 0.1], '-', 'epsilon_pi_i of v_pi_i (3.17).',
+              minimum=0.0, min_exclusive=True, length='actuators'),
+    ParamSpec('smooth_norms', 'bool', False, '-',
+              'Use the smooth norms (3.44)-(3.45) in v_L, v_eta_i, v_pi_i (Remark 3.5).'),
+    ParamSpec('sigma', 'double', 1e-6, 'norm^2', 'sigma of the smooth norms (3.45).',
+              minimum=0.0, min_exclusive=True),
+    ParamSpec('uncertainty', 'double', 0.5, '-',
+              'Relative bound on every uncertain parameter (link mass and length, J_i, B_i, '
+              'K_i): the true value lies in nominal * [1 - u, 1 + u] (Section V: 0.5).',
+              minimum=0.0, maximum=0.95),
+    ParamSpec('T_L_bound_Nm', 'double', 0.1, 'N m', 'Bound on |T_L| per joint, used in rho_L.',
+              minimum=0.0),
+    ParamSpec('T_m_bound_Nm', 'double', 0.1, 'N m', 'Bound on |T_mi| per joint, used in rho_pi_i.',
+              minimum=0.0),
+    ParamSpec('qd_amplitude_rad', 'double_array', [1.0], 'rad',
+              'Desired trajectory q_d = a sin(w t) + c (5.2): amplitude a.', length='joints'),
+    ParamSpec('qd_frequency_rad_s', 'double_array', [1.0], 'rad/s',
+              'Desired trajectory (5.2): frequency w.', minimum=0.0, length='joints'),
+    ParamSpec('qd_offset_rad', 'double_array', [PI_2], 'rad',
+              'Desired trajectory (5.2): offset c.', length='joints'),
+)
+
+# --- Fault injector node (rlfj_control.nodes.fault_injector). ---
+FAULT_INJECTOR_PARAMS: tuple[ParamSpec, ...] = (
+    MODEL_PARAMS[0],     # joints
+    ParamSpec('schedule', 'string', '', '-',
+              "Faults to request at start-up, separated by ';', each 'fail JOINT ACTUATOR AT_S' "
+              "or 'restore JOINT ACTUATOR AT_S' (simulated time in s), e.g. "
+              "'fail joint1 2 3.0'; '' for none."),
+)
+
+# --- Recorder node (rlfj_control.nodes.recorder). ---
+RECORDER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('bag_path', 'string', '', 'path',
+              "Bag folder to create (must not exist); '' makes bags/rlfj_<UTC time>."),
+    ParamSpec('topics', 'string_array',
+              ['/joint_states', '/motor_states', '/motor_commands', '/controller_state',
+               '/fault_requests', '/fault_events', '/clock'], '-',
+              'Topics to record; each must be of a type the recorder knows.'),
+)
+
+NODE_PARAMS: dict[str, tuple[ParamSpec, ...]] = {
+    'plant': PLANT_PARAMS,
+    'controller': CONTROLLER_PARAMS,
+    'fault_injector': FAULT_INJECTOR_PARAMS,
+    'recorder': RECORDER_PARAMS,
+}
+
+
+def markdown_table(specs: Sequence[ParamSpec]) -> str:
+    """The parameters as a Markdown table (the README's tables are made by this)."""
+    def fmt(v: Any) -> str:
+        if isinstance(v, float):
+            return f'{v:.6g}'
+        if isinstance(v, list):
+            return '[' + ', '.join(fmt(x) for x in v) + ']'
+        if isinstance(v, str):
+            return repr(v)
+        return str(v).lower() if isinstance(v, bool) else str(v)
+
+    rows = ['| name | type | unit | default | rule | description |',
+            '|---|---|---|---|---|---|']
+    for s in specs:
+        rows.append(f'| `{s.name}` | {s.kind} | {s.unit} | `{fmt(s.default)}` | {s.rule()} '
+                    f'| {s.description} |')
+    return '\n'.join(rows)
+
+
+def main() -> None:
+    """Print every node's parameter table (for README)."""
+    for node, specs in NODE_PARAMS.items():
+        print(f'#### {node}\n')
+        print(markdown_table(specs))
+        print()
+
+
+if __name__ == '__main__':
+    main()

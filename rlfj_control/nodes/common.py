@@ -1,0 +1,116 @@
+"""What every rlfj node shares: parameters from the specs, QoS profiles, the main loop."""
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from rlfj_control.core.params import ParameterError, ParamSpec, check_value, validate
+
+# Per-step data (states, commands, controller state, /clock): reliable, so a lockstep loop and
+# the recorder lose nothing; a deep queue so a slow subscriber does not block a step.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+# Fault requests and events: rare, and a late joiner must still see them.
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_ROS_TYPES = {
+    'double': ParameterType.PARAMETER_DOUBLE,
+    'integer': ParameterType.PARAMETER_INTEGER,
+    'bool': ParameterType.PARAMETER_BOOL,
+    'string': ParameterType.PARAMETER_STRING,
+    'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'string_array': ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    d = ParameterDescriptor(
+        name=spec.name, type=_ROS_TYPES[spec.kind],
+        description=f'{spec.description} [{spec.unit}]',
+        additional_constraints=spec.rule())
+    if spec.kind == 'double' and spec.minimum is not None and spec.maximum is not None:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+    if spec.kind == 'integer' and spec.minimum is not None and spec.maximum is not None:
+        d.integer_range = [IntegerRange(
+            from_value=int(spec.minimum), to_value=int(spec.maximum), step=0)]
+    return d
+
+
+def _plain(value: Any) -> Any:
+    """rclpy array parameters arrive as array.array or tuples: make lists."""
+    if hasattr(value, 'tolist'):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def declare_parameters(node: Node, specs: Sequence[ParamSpec],
+                       on_change: Callable[[dict], None] | None = None) -> dict[str, Any]:
+    """Declare every spec on ``node`` and return the validated values.
+
+    Raises ParameterError (naming the parameter and the rule) when a value given on the
+    command line or in a params file breaks a rule. With ``on_change``, run-time changes are
+    validated as a whole set and then handed to it; an invalid change is refused with the
+    reason. Without it, parameters are read-only after start-up.
+    """
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+    values = validate(specs, {s.name: _plain(node.get_parameter(s.name).value) for s in specs})
+
+    def on_set(params) -> SetParametersResult:
+        if on_change is None:
+            return SetParametersResult(successful=False,
+                                       reason='parameters of this node are read-only')
+        proposed = {s.name: _plain(node.get_parameter(s.name).value) for s in specs}
+        proposed.update({p.name: _plain(p.value) for p in params})
+        try:
+            new = validate(specs, proposed)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        on_change(new)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """init, build the node, spin until Ctrl-C / SIGTERM / the node asks to stop, clean up.
+
+    A ParameterError at start-up is printed as one line and exits with status 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, 'done', False):
+            executor.spin_once(timeout_sec=0.1)
+        status = getattr(node, 'exit_status', 0)
+    except ParameterError as exc:
+        print(f'[ERROR] bad parameter: {exc}', file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

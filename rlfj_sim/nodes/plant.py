@@ -1,0 +1,201 @@
+"""Plant simulator node: integrates (2.1)-(2.3) and publishes link and motor states.
+
+Publishes, per sample k (t = k dt), one consistent snapshot: /joint_states (links) and
+/motor_states (both rotors of every joint) with the same stamp t, and /clock. Holds the
+/motor_commands pair answering a sample over the next period (ZOH). Applies actuator faults
+requested on /fault_requests and announces each on /fault_events when it takes effect.
+
+Timing (parameter ``mode``):
+- lockstep: sample k + 1 is computed only when the command stamped with sample k has arrived,
+  so the run is the same whatever the machine load;
+- realtime: a wall-clock timer at 1/dt_s steps the plant with the latest command received.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from rlfj_control.core.params import PLANT_PARAMS
+from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns, to_ns
+from rlfj_control.nodes import wire
+from rlfj_control.nodes.common import EVENT_QOS, STREAM_QOS, declare_parameters, spin_node
+from rlfj_msgs.msg import FaultEvent, MotorCommand
+
+from ..plant import FaultAction, Plant
+
+START_GRACE_S = 0.5      # after the subscribers appear, let endpoint matching finish
+RESEND_AFTER_S = 2.0     # lockstep: re-publish a sample whose answer has not come
+
+
+class PlantNode(Node):
+    """The simulated robot; see the module docstring."""
+
+    def __init__(self):
+        super().__init__('plant')
+        p = declare_parameters(self, PLANT_PARAMS)
+        self.params = p
+        self.plant = Plant.from_params(p)
+        self.joints = list(p['joints'])
+        self.motors = wire.motor_names(self.joints)
+        self.lockstep = p['mode'] == 'lockstep'
+        self.steps = int(round(p['duration_s'] / p['dt_s'])) if p['duration_s'] > 0 else None
+        self.done = False
+        self.exit_status = 0
+        self.rejected = 0
+        self.missed = 0                       # realtime: periods without a fresh command
+        self._u = (np.zeros(self.plant.n), np.zeros(self.plant.n))
+        self._answered = True                 # realtime: command for the last sample arrived
+        self._started = False
+        self._ready_since = None
+        self._published_at = 0.0
+
+        self.pub_links = self.create_publisher(wire.JointState, wire.JOINT_STATES, STREAM_QOS)
+        self.pub_motors = self.create_publisher(wire.JointState, wire.MOTOR_STATES, STREAM_QOS)
+        self.pub_clock = self.create_publisher(Clock, wire.CLOCK, STREAM_QOS)
+        self.pub_events = self.create_publisher(FaultEvent, wire.FAULT_EVENTS, EVENT_QOS)
+        self.create_subscription(MotorCommand, wire.MOTOR_COMMANDS, self.on_command, STREAM_QOS)
+        self.create_subscription(FaultEvent, wire.FAULT_REQUESTS, self.on_fault_request,
+                                 EVENT_QOS)
+        self._wait_timer = self.create_timer(0.05, self.wait_to_start)
+        self.get_logger().info(
+            f"{p['mode']} plant, {len(self.joints)} joint(s) {self.joints}, dt {p['dt_s']} s, "
+            f"run {p['duration_s']} s; waiting for {p['start_subscribers']} subscriber(s) "
+            f'of {wire.JOINT_STATES}')
+
+    # --- start-up -------------------------------------------------------------------------
+    def wait_to_start(self) -> None:
+        """Start once the expected subscribers are there (and a grace for endpoint matching)."""
+        need = self.params['start_subscribers']
+        ready = (self.count_subscribers(wire.JOINT_STATES) >= need
+                 and self.count_subscribers(wire.MOTOR_STATES) >= need
+                 and (need == 0 or self.count_publishers(wire.MOTOR_COMMANDS) >= 1))
+        if not ready:
+            self._ready_since = None
+            return
+        now = time.monotonic()
+        if self._ready_since is None:
+            self._ready_since = now
+        if now - self._ready_since < START_GRACE_S:
+            return
+        self._wait_timer.cancel()
+        self._started = True
+        self.get_logger().info('subscribers present: starting at t = 0')
+        self.publish_sample()
+        if self.lockstep:
+            self.create_timer(RESEND_AFTER_S / 4, self.resend_if_stuck)
+        else:
+            self.create_timer(self.plant.dt, self.realtime_tick)
+
+    # --- one sample ---------------------------------------------------------------------------
+    def publish_sample(self) -> None:
+        """Apply the faults due now, then publish the state of the current sample."""
+        for action in self.plant.apply_due_faults():
+            self.publish_fault_event(action)
+        self.publish_state()
+
+    def publish_state(self) -> None:
+        """Publish /joint_states, /motor_states and /clock of the current sample."""
+        plant = self.plant
+        ns = to_ns(plant.t)
+        q, dq, q_m1, dq_m1, q_m2, dq_m2 = plant.blocks()
+        tau1, tau2 = plant.model.spring_torques(q, q_m1, q_m2)
+        self.pub_links.publish(wire.joint_state(ns, self.joints, q, dq, tau1 + tau2))
+        self.pub_motors.publish(wire.joint_state(
+            ns, self.motors, np.concatenate((q_m1, q_m2)), np.concatenate((dq_m1, dq_m2)),
+            np.concatenate(plant.applied)))
+        clock = Clock()
+        set_stamp(clock.clock, ns)
+        self.pub_clock.publish(clock)
+        self._published_at = time.monotonic()
+
+    def finished(self) -> bool:
+        return self.steps is not None and self.plant.k >= self.steps
+
+    def advance(self, u1: np.ndarray, u2: np.ndarray) -> None:
+        """Hold (u1, u2) over one period, then publish the next sample (or stop at the end)."""
+        if self.finished():
+            self.get_logger().info(f'run complete at t = {self.plant.t:g} s '
+                                   f'({self.rejected} command(s) rejected, '
+                                   f'{self.missed} period(s) missed)')
+            self.done = True
+            return
+        self.plant.step(u1, u2)
+        self.publish_sample()
+
+    def on_command(self, msg: MotorCommand) -> None:
+        if not self._started or self.done:
+            return
+        try:
+            order = wire.order_of(msg.joint_names, self.joints, wire.MOTOR_COMMANDS)
+            n = len(self.joints)
+            u1 = wire.field_array(msg.u_m1, order, n, wire.MOTOR_COMMANDS, 'u_m1')
+            u2 = wire.field_array(msg.u_m2, order, n, wire.MOTOR_COMMANDS, 'u_m2')
+        except wire.MessageRejected as exc:
+            self.rejected += 1
+            self.get_logger().warn(f'rejected: {exc} ({self.rejected} so far)',
+                                   throttle_duration_sec=1.0)
+            return
+        answers_current = stamp_ns(msg.header.stamp) == to_ns(self.plant.t)
+        if self.lockstep:
+            if answers_current:          # a late answer to an earlier sample is ignored
+                self.advance(u1, u2)
+        else:
+            self._u = (u1, u2)
+            self._answered = self._answered or answers_current
+
+    def realtime_tick(self) -> None:
+        if self.done:
+            return
+        if not self._answered:
+            self.missed += 1
+        self._answered = False
+        self.advance(*self._u)
+
+    def resend_if_stuck(self) -> None:
+        """Lockstep: a sample unanswered for RESEND_AFTER_S is published again."""
+        if not self.done and time.monotonic() - self._published_at > RESEND_AFTER_S:
+            self.get_logger().warn(
+                f'no command for t = {self.plant.t:.3f} s in {RESEND_AFTER_S} s: publishing '
+                'the sample again', throttle_duration_sec=10.0)
+            self.publish_state()
+
+    # --- faults -------------------------------------------------------------------------------
+    def on_fault_request(self, msg: FaultEvent) -> None:
+        if msg.joint not in self.joints or msg.actuator not in (1, 2) \
+                or msg.kind not in (FaultEvent.FAILED, FaultEvent.RESTORED):
+            self.get_logger().error(
+                f'fault request ignored: joint {msg.joint!r} actuator {msg.actuator} '
+                f'kind {msg.kind} (joints: {self.joints}, actuators 1 and 2)')
+            return
+        at = from_ns(stamp_ns(msg.header.stamp))
+        if 0 < at < self.plant.t:
+            self.get_logger().warn(f'fault request for t = {at:.3f} s arrived at '
+                                   f't = {self.plant.t:.3f} s: applied at the next step')
+        self.plant.request_fault(FaultAction(at, self.joints.index(msg.joint), msg.actuator,
+                                             msg.kind == FaultEvent.FAILED, msg.source))
+
+    def publish_fault_event(self, action: FaultAction) -> None:
+        ev = FaultEvent()
+        set_stamp(ev.header.stamp, to_ns(action.at_time))
+        ev.joint = self.joints[action.joint]
+        ev.actuator = action.actuator
+        ev.kind = FaultEvent.FAILED if action.failed else FaultEvent.RESTORED
+        ev.source = action.source
+        self.pub_events.publish(ev)
+        word = 'FAILED' if action.failed else 'restored'
+        both = self.plant.failed[:, action.joint].all()
+        self.get_logger().warn(f'{ev.joint} actuator {ev.actuator} {word} at '
+                               f't = {action.at_time:.3f} s ({action.source})'
+                               + ('; BOTH actuators of this joint are failed' if both else ''))
+
+
+def main(args=None) -> int:
+    return spin_node(PlantNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Sets up (quick when already done) and runs the paper's scenario end to end: every node its own
+# process over DDS, actuator 2 failed at t = 3 s through /fail_actuator, all recorded to an MCAP
+# bag under bags/. Arguments go to bringup (bringup --help).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+bash scripts/setup.sh
+# shellcheck source=scripts/env.sh
+source scripts/env.sh
+exec bringup --params-file config/paper.yaml "$@"

@@ -1,0 +1,82 @@
+"""The model (2.1)-(2.4) and the plant's integration (no ROS)."""
+import numpy as np
+import pytest
+
+from rlfj_control.core.config import node_params
+from rlfj_control.core.model import initial_state, model_from_params
+from rlfj_sim.plant import Disturbances, FaultAction, Plant
+
+from conftest import CONFIG
+
+
+@pytest.fixture
+def plant_params():
+    return node_params(CONFIG / 'paper.yaml', 'plant')
+
+
+def energy(model, x):
+    """Kinetic + spring + gravity energy (sin convention: P = -m g L cos q)."""
+    q, dq, qm1, dqm1, qm2, dqm2 = x.reshape(6, model.n)
+    links, a1, a2 = model.links, model.act1, model.act2
+    kinetic = 0.5 * dq @ links.inertia(q) @ dq + 0.5 * (a1.J @ dqm1 ** 2 + a2.J @ dqm2 ** 2)
+    spring = 0.5 * (a1.K @ (a1.gamma * qm1 - q) ** 2 + a2.K @ (a2.gamma * qm2 - q) ** 2)
+    gravity = -np.sum(links.mass * links.gravity * links.length * np.cos(q))
+    return kinetic + spring + gravity
+
+
+def test_undamped_unforced_plant_conserves_energy(plant_params):
+    p = dict(plant_params, B1_Nms_per_rad=[0.0], B2_Nms_per_rad=[0.0], gear_ratio_2=[2.0])
+    model = model_from_params(p)
+    x0 = initial_state(model, [0.3], [0.5]) + np.array([0, 0, 0.2, -0.1, 0.4, 0.3])
+    plant = Plant(model, 1e-3, 1, [50, 50], Disturbances(0, 0, 0, 0), x0)
+    e0 = energy(model, plant.x)
+    for _ in range(5000):
+        plant.step(np.zeros(1), np.zeros(1))
+    assert abs(energy(model, plant.x) - e0) < 1e-8 * abs(e0) + 1e-9
+    assert np.max(np.abs(plant.x - x0)) > 0.1          # it did move
+
+
+def test_static_equilibrium_holds_under_matching_torques(plant_params):
+    """Windup z_i with K_bar_1 z_1 + K_bar_2 z_2 = G(q) and u_i = Gamma_i K_bar_i z_i (2.2)."""
+    model = model_from_params(plant_params)
+    q = np.array([1.0])
+    g = model.links.gravity_torque(q)
+    z = g / (model.act1.K_bar + model.act2.K_bar)
+    x = np.concatenate((q, [0.0], q + z, [0.0], q + z, [0.0]))
+    u1, u2 = model.act1.gamma * model.act1.K_bar * z, model.act2.gamma * model.act2.K_bar * z
+    dx = model.derivative(x, u1, u2, np.zeros(1), np.zeros(1), np.zeros(1))
+    assert np.max(np.abs(dx)) < 1e-12
+    dx = model.derivative(x, u1 * 0, u2, np.zeros(1), np.zeros(1), np.zeros(1))
+    assert dx[3] < 0   # without actuator 1's torque its rotor is pulled back by the spring
+
+
+def test_torque_limit_and_failure_are_applied(plant_params):
+    plant = Plant.from_params(plant_params)
+    plant.step(np.array([1e4]), np.array([-7.0]))
+    assert plant.applied[0][0] == 50.0 and plant.applied[1][0] == -7.0
+    plant.request_fault(FaultAction(0.0025, 0, 2, True, 'test'))
+    for _ in range(2):
+        assert plant.apply_due_faults() == []
+        plant.step(np.array([1.0]), np.array([1.0]))
+    applied = plant.apply_due_faults()       # t = 3 ms: first sample at or after 2.5 ms
+    assert [(a.at_time, a.actuator, a.failed) for a in applied] == [(0.003, 2, True)]
+    plant.step(np.array([1.0]), np.array([1.0]))
+    assert plant.applied[1][0] == 0.0 and plant.applied[0][0] == 1.0
+
+
+def test_failed_rotor_turns_freely(plant_params):
+    """Power loss, not a brake: with zero torque the failed rotor still follows its spring."""
+    plant = Plant.from_params(plant_params)
+    plant.request_fault(FaultAction(0.0, 0, 2, True))
+    plant.apply_due_faults()
+    dqm2_0 = plant.blocks()[5].copy()
+    for _ in range(200):
+        plant.step(np.array([0.0]), np.array([30.0]))
+    assert abs(plant.blocks()[5][0] - dqm2_0[0]) > 1e-3
+
+
+def test_time_is_k_dt_without_drift(plant_params):
+    plant = Plant.from_params(plant_params)
+    for _ in range(3000):
+        plant.step(np.zeros(1), np.zeros(1))
+    assert plant.t == 3.0

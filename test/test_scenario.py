@@ -1,0 +1,108 @@
+"""The paper's scenario end to end: real node processes over DDS, recorded, in lockstep.
+
+bringup starts the recorder, controller, fault injector and plant as separate processes, fails
+actuator 2 at t = 3 s through the /fail_actuator service and stops everything; these tests
+read the bag it leaves. Run twice, the two bags must hold identical state traces, and both
+must match the offline simulation of the same core law and plant.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rlfj_control.bag.reader import FAILED, read_bag, read_mcap_independent
+from rlfj_control.core.config import node_params
+from rlfj_sim.offline import parse_fault, simulate
+
+from conftest import CONFIG, executable, run_command
+
+STEPS = 10_000          # 10 s at 1 ms
+TOPICS = ('/joint_states', '/motor_states', '/motor_commands', '/controller_state',
+          '/fault_requests', '/fault_events', '/clock')
+
+
+def run_bringup(tmp_path_factory, name):
+    folder = tmp_path_factory.mktemp(name)
+    bag = folder / 'bag'
+    proc = run_command([executable('bringup'), '--bag', str(bag),
+                        '--params-file', str(CONFIG / 'paper.yaml'), '--fail', 'joint1:2@3.0'],
+                       timeout=300, log=folder / 'bringup.log')
+    assert proc.returncode == 0, (folder / 'bringup.log').read_text()[-5000:]
+    return read_bag(bag, require=TOPICS), (folder / 'bringup.log').read_text()
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    return [run_bringup(tmp_path_factory, f'run{i}') for i in (1, 2)]
+
+
+@pytest.fixture(scope='module')
+def bag(runs):
+    return runs[0][0]
+
+
+def test_one_state_and_one_command_pair_per_step(bag):
+    expected = np.arange(STEPS + 1) * 1e-3
+    for stream in (bag.joint_states, bag.motor_states, bag.motor_commands,
+                   bag.controller_state):
+        assert stream.stamp.shape == (STEPS + 1,)
+        assert np.allclose(stream.stamp, expected, rtol=0, atol=1e-12)
+    assert np.array_equal(bag.motor_commands.stamp, bag.joint_states.stamp)
+    assert np.array_equal(bag.motor_states.stamp, bag.joint_states.stamp)
+    assert bag.counts['/clock'] == STEPS + 1
+    assert bag.motor_commands.u_m1.shape == bag.motor_commands.u_m2.shape == (STEPS + 1, 1)
+
+
+def test_fault_event_at_three_seconds(bag):
+    assert [(f.stamp_s, f.joint, f.actuator, f.kind, f.source) for f in bag.fault_events] == \
+        [(3.0, 'joint1', 2, FAILED, 'service')]
+    assert [(f.stamp_s, f.joint, f.actuator, f.kind) for f in bag.fault_requests] == \
+        [(3.0, 'joint1', 2, FAILED)]
+
+
+def test_actuator_2_torque_is_zero_after_the_fault_and_not_before(bag):
+    ms = bag.motor_states
+    tau2 = ms.effort[:, ms.names.index('joint1_motor2')]
+    tau1 = ms.effort[:, ms.names.index('joint1_motor1')]
+    after = ms.stamp > 3.0
+    assert np.all(tau2[after] == 0.0)
+    # The first command is exactly zero (the paper's zero initial errors and windup).
+    before = (ms.stamp > 0.01) & (ms.stamp <= 3.0)
+    assert np.count_nonzero(tau2[before]) == np.count_nonzero(before)
+    assert np.count_nonzero(tau1[after]) > 0.9 * np.count_nonzero(after)
+    assert np.all(np.isfinite(ms.position)) and np.max(np.abs(ms.effort)) <= 50.0
+
+
+def test_bag_opens_with_the_independent_mcap_reader(bag):
+    counts = read_mcap_independent(bag.path)
+    assert counts == {t: bag.counts[t] for t in TOPICS}
+
+
+def test_two_lockstep_runs_give_identical_state_traces(runs):
+    (a, _), (b, _) = runs
+    for field in ('position', 'velocity', 'effort'):
+        assert np.array_equal(getattr(a.joint_states, field), getattr(b.joint_states, field))
+        assert np.array_equal(getattr(a.motor_states, field), getattr(b.motor_states, field))
+    assert np.array_equal(a.motor_commands.u_m1, b.motor_commands.u_m1)
+
+
+def test_ros_run_matches_the_offline_run(bag):
+    pp = node_params(CONFIG / 'paper.yaml', 'plant')
+    cp = node_params(CONFIG / 'paper.yaml', 'controller')
+    trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
+    q_offline = trace.q()
+    q_ros = bag.joint_states.position
+    assert q_ros.shape == q_offline.shape
+    assert np.max(np.abs(q_ros - q_offline)) <= 1e-9
+    ms = bag.motor_states
+    qm2 = ms.position[:, ms.names.index('joint1_motor2')]
+    assert np.max(np.abs(qm2 - trace.x[:, 4])) <= 1e-9
+    assert np.max(np.abs(bag.motor_commands.u_m1[:, 0] - trace.command[:, 0, 0])) <= 1e-9
+
+
+def test_bringup_prints_bag_and_summary(runs):
+    _, log = runs[0]
+    assert 'bag: ' in log
+    for key in ('max_abs_e_L_before_fault_rad', 'max_abs_e_L_after_fault_rad', 'rms_u_m1_Nm',
+                'rms_u_m2_Nm'):
+        assert key in log
