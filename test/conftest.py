@@ -64,9 +64,11 @@ def ros_node(request):
     waiting: ``node, spin = ros_node``. Destroyed with its context after the test."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.context.Context()
-    rclpy.init(context=context)
+    # No rclpy signal handlers in pytest's process: Ctrl-C stays pytest's.
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('test_' + request.node.name.split('[')[0][:40], context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)

@@ -49,6 +49,7 @@ class NodeProcess:
 
     @staticmethod
     def _pump(stream, out: list[str]) -> None:
+        """Collect the lines of one output stream until it closes."""
         for line in stream:
             out.append(line.rstrip('\n'))
 
@@ -104,12 +105,16 @@ class NodeProcess:
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, spin: Callable[[], None] | None
-               = None, what: str = 'condition') -> None:
-    """Call ``spin`` (if given) until ``predicate()`` holds; AssertionError after ``timeout``."""
+               = None, what: str | Callable[[], str] = 'condition') -> None:
+    """Call ``spin`` (if given) until ``predicate()`` holds; AssertionError after ``timeout``.
+
+    ``what`` names the condition in the error; a callable is asked then (to show a state).
+    """
     deadline = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > deadline:
-            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            text = what() if callable(what) else what
+            raise AssertionError(f'timed out after {timeout} s waiting for {text}')
         if spin is not None:
             spin()
         else:

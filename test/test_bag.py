@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers import FAULT_TOPICS, STREAM_TOPICS, check_step_values, fault_message, step_messages
+from helpers import FAULT_TOPICS, check_step_values, fault_message, step_messages
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Message
@@ -211,6 +211,7 @@ def test_absent_topics_are_empty_unless_required(tmp_path):
 
 
 def assert_one_line(err: pytest.ExceptionInfo, *parts: str) -> None:
+    """The error's message is one line, no traceback, and contains every part."""
     text = str(err.value)
     assert '\n' not in text and 'Traceback' not in text, text
     for part in parts:
@@ -314,6 +315,9 @@ def test_writer_refuses_an_existing_path_and_unknown_types(tmp_path):
         bag.add_topic('/chatter', 'std_msgs/msg/String')
         with pytest.raises(BagError):
             bag.add_topic('/chatter', 'std_msgs/msg/String')
+    with pytest.raises(BagError):
+        BagWriter(tmp_path / 'bag3', msgtypes=['std_msgs/msg/String', 'no_such_msgs/msg/X'])
+    assert not (tmp_path / 'bag3').exists()     # checked before anything is created
 
 
 def test_typestore_from_repository_matches_installed():

@@ -38,6 +38,7 @@ class BagError(Exception):
 
 
 def _one_line(exc: BaseException) -> str:
+    """An exception's text on one line, at most 300 characters."""
     text = ' '.join(str(exc).split()) or type(exc).__name__
     return text if len(text) <= 300 else text[:297] + '...'
 
@@ -106,6 +107,7 @@ class BagData:
 
 
 def _stamp(msg: Any) -> float:
+    """header.stamp in seconds, by the same conversion as every rlfj node."""
     return from_ns(stamp_ns(msg.header.stamp))
 
 
@@ -137,6 +139,7 @@ class _Stream:
         self.rows: dict[str, list[np.ndarray]] = {k: [] for k in arrays}
 
     def add(self, msg: Any, log_time_ns: int) -> None:
+        """Append one message's stamp, log time and arrays."""
         names = list(getattr(msg, self.names_field))
         if self.names is None:
             self.names = names
@@ -153,6 +156,7 @@ class _Stream:
         self.log_times.append(log_time_ns * 1e-9)
 
     def result(self) -> dict[str, Any]:
+        """The collected arrays: stamp and log_time (N,), each array field (N, n)."""
         width = len(self.names or [])
         out = {key: np.array(rows, dtype=float).reshape(len(rows), width)
                for key, rows in self.rows.items()}
@@ -161,10 +165,12 @@ class _Stream:
 
 
 def _fault(msg: Any) -> FaultRecord:
+    """A FaultEvent message as a FaultRecord."""
     return FaultRecord(_stamp(msg), msg.joint, int(msg.actuator), int(msg.kind), msg.source)
 
 
 def _check_folder(path: Path) -> None:
+    """BagError unless ``path`` is a folder holding metadata.yaml."""
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
     if not path.is_dir():
@@ -197,6 +203,7 @@ def read_bag(path: str | Path, require: Iterable[str] = ()) -> BagData:
     clock: list[float] = []
 
     def controller(msg: Any, t: int) -> None:
+        """A ControllerState: the arrays, and the scalar ||x||."""
         cs.add(msg, t)
         x_norm.append(float(msg.x_norm))
 

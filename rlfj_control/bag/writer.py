@@ -72,7 +72,7 @@ def rlfj_msg_dir() -> Path:
 
 
 def register_msg_dir(typestore: Any, msg_dir: Path, package: str | None = None) -> list[str]:
-    """Register every ``*.msg`` of ``msg_dir`` (package name: its parent folder's) in ``typestore``.
+    """Register every ``*.msg`` of ``msg_dir`` in ``typestore`` (package: the parent folder's).
 
     Returns the type names registered, e.g. ``['rlfj_msgs/msg/FaultEvent', ...]``.
     """
@@ -95,11 +95,13 @@ def make_typestore() -> Any:
 
 
 def _time(duration: Any) -> QosTime:
+    """An rclpy Duration as rosbags' QosTime (sec, nsec)."""
     ns = int(duration.nanoseconds)
     return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
 def _enum(cls: type, value: Any) -> Any:
+    """The rosbags QoS enum member of an rmw policy value (UNKNOWN if it has none)."""
     try:
         return cls(int(value))
     except ValueError:
@@ -130,9 +132,14 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
-                 custom_data: dict[str, str] | None = None) -> None:
+                 custom_data: dict[str, str] | None = None, msgtypes: Iterable[str] = ()
+                 ) -> None:
+        """Create the bag folder and its MCAP file. Every type of ``msgtypes`` is checked
+        first (see :meth:`ensure_type`): a BagError then leaves nothing on disk."""
         self.path = Path(path)
         self.typestore = make_typestore()
+        for msgtype in msgtypes:
+            self.ensure_type(msgtype)
         self.counts: dict[str, int] = {}
         self._connections: dict[str, Any] = {}
         try:
@@ -150,6 +157,7 @@ class BagWriter:
             raise BagError(f'cannot create bag {self.path}: {exc}') from None
         storage = self._writer.storage
         if not (hasattr(storage, 'chunk') and hasattr(storage, 'close_chunk')):
+            self._writer.abort()
             raise BagError('rosbags MCAP storage internals changed: pin rosbags==0.11.9')
         storage.chunk_bytes = int(chunk_bytes)
         self.mcap_path = Path(storage.path)
@@ -212,7 +220,9 @@ class BagWriter:
         return self.path
 
     def __enter__(self) -> BagWriter:
+        """The writer itself; the bag is closed when the block ends."""
         return self
 
     def __exit__(self, *exc: Any) -> None:
+        """Close the bag (also after an exception: what was written stays readable)."""
         self.close()

@@ -17,9 +17,9 @@ def max_abs(values: np.ndarray, mask: np.ndarray) -> float:
     return float(np.max(sel)) if sel.size else math.nan
 
 
-def rms(values: np.ndarray, mask: np.ndarray) -> float:
-    """Root mean square over the masked samples (all joints); nan when the window is empty."""
-    sel = values[mask]
+def rms(values: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Root mean square over the masked (default: all) samples, all joints; nan when empty."""
+    sel = values if mask is None else values[mask]
     return float(np.sqrt(np.mean(sel ** 2))) if sel.size else math.nan
 
 
@@ -27,16 +27,16 @@ def scenario_summary(t: np.ndarray, e_L: np.ndarray, tau1: np.ndarray, tau2: np.
                      fault_time: float | None) -> dict[str, float]:
     """The figures bringup and the offline simulator print after the paper's scenario.
 
-    ``tau1``, ``tau2`` are the applied actuator torques per sample; with no fault, the 'after'
-    figure is nan.
+    ``t`` are the times of the ``e_L`` samples; ``tau1``, ``tau2`` the applied actuator torques
+    of every sample (they may come from another topic, sampled at other times); with no fault,
+    the 'after' figure is nan.
     """
-    everything = np.ones_like(t, dtype=bool)
     tf = math.inf if fault_time is None else fault_time
     return {
         'max_abs_e_L_before_fault_rad': max_abs(e_L, window(t, 0.0, tf)),
         'max_abs_e_L_after_fault_rad': max_abs(e_L, window(t, tf, math.inf)),
-        'rms_u_m1_Nm': rms(tau1, everything),
-        'rms_u_m2_Nm': rms(tau2, everything),
+        'rms_u_m1_Nm': rms(tau1),
+        'rms_u_m2_Nm': rms(tau2),
         'fault_time_s': math.nan if fault_time is None else fault_time,
     }
 

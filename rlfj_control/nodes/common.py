@@ -1,7 +1,9 @@
 """What every rlfj node shares: parameters from the specs, QoS profiles, the main loop."""
 from __future__ import annotations
 
+import signal
 import sys
+import time
 from typing import Any, Callable, Sequence
 
 import rclpy
@@ -9,6 +11,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rlfj_control.core.params import ParameterError, ParamSpec, check_value, validate
@@ -87,20 +90,29 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
 
 
 def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """init, build the node, spin until Ctrl-C / SIGTERM / the node asks to stop, clean up.
+    """init, build the node, spin until Ctrl-C / SIGTERM / the node sets ``done``, clean up.
 
+    SIGINT and SIGTERM only ask the loop to stop (rclpy's own handlers would shut the context
+    down under the node's feet): the node then still has its context, so a node with a
+    ``drain_counter()`` (the recorder) keeps taking the messages already on their way until
+    none has come for DRAIN_QUIET_S, and ``close()`` runs before the node is destroyed.
     A ParameterError at start-up is printed as one line and exits with status 2.
     """
-    rclpy.init(args=args)
+    stop = []
+    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
     try:
         node = make_node()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, 'done', False):
+        while rclpy.ok() and not stop and not getattr(node, 'done', False):
             executor.spin_once(timeout_sec=0.1)
         status = getattr(node, 'exit_status', 0)
+        if hasattr(node, 'drain_counter'):
+            _drain(executor, node)
     except ParameterError as exc:
         print(f'[ERROR] bad parameter: {exc}', file=sys.stderr)
         status = 2
@@ -113,4 +125,20 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return status
+
+
+DRAIN_QUIET_S = 0.3
+DRAIN_LIMIT_S = 10.0
+
+
+def _drain(executor: SingleThreadedExecutor, node: Node) -> None:
+    """Spin until no message has arrived for DRAIN_QUIET_S (at most DRAIN_LIMIT_S)."""
+    deadline = time.monotonic() + DRAIN_LIMIT_S
+    count, quiet_since = node.drain_counter(), time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
+        executor.spin_once(timeout_sec=0.05)
+        if node.drain_counter() != count:
+            count, quiet_since = node.drain_counter(), time.monotonic()

@@ -11,9 +11,9 @@ SIGTERM or any other stop; MCAP chunks are flushed to the file every 0.5 s and e
 """
 from __future__ import annotations
 
+import atexit
 import datetime
 import importlib
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -79,22 +79,19 @@ class Recorder(Node):
             raise ParameterError(f"parameter 'bag_path' = '{self.bag_path}': exists already "
                                  '(a new bag needs a new folder)')
         self.bag_path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            self.writer = BagWriter(self.bag_path, custom_data={'recorder': 'rlfj recorder'})
-        except BagError as exc:
-            raise ParameterError(f'cannot record: {exc}') from None
-        try:
-            for msgtype in set(self.types.values()):
-                self.writer.ensure_type(msgtype)
-        except BagError as exc:
-            self.writer.close()
-            shutil.rmtree(self.bag_path, ignore_errors=True)
-            raise ParameterError(f'cannot record: {exc}') from None
         self.received = dict.fromkeys(topics, 0)
+        try:
+            self.writer = BagWriter(self.bag_path, custom_data={'recorder': 'rlfj recorder'},
+                                    msgtypes=set(self.types.values()))
+        except BagError as exc:
+            raise ParameterError(f'cannot record: {exc}') from None
+        # The bag is closed however the process ends: spin_node calls close(), and this
+        # covers a Ctrl-C that lands before spin_node holds the node (end of __init__).
+        self._closed = False
+        atexit.register(self.close)
         self._subs = [self.create_subscription(classes[t], t, self._callback(t),
                                                self._sub_qos[t], raw=True) for t in topics]
         self.create_timer(FLUSH_PERIOD_S, self.writer.flush)
-        self._closed = False
         print(f'[recorder] recording {len(topics)} topics to {self.bag_path}', flush=True)
         self.get_logger().info(f'recording {", ".join(topics)} to {self.bag_path}')
 
@@ -117,6 +114,7 @@ class Recorder(Node):
             time.sleep(0.1)
 
     def _request_qos(self, topic: str) -> QoSProfile:
+        """The subscription QoS: events latched, system streams deep, others adapted."""
         if topic.startswith('/fault_'):
             return EVENT_QOS    # reliable, transient local: late events are still caught
         if topic in EXPECTED_TYPES:
@@ -133,6 +131,7 @@ class Recorder(Node):
         return offers or [SYSTEM_OFFERS.get(topic, self._sub_qos[topic])]
 
     def _callback(self, topic: str):
+        """The raw callback of ``topic``: add the topic on its first message, store bytes."""
         def store(data: bytes) -> None:
             now = time.time_ns()
             if self._closed:
@@ -143,11 +142,19 @@ class Recorder(Node):
             self.received[topic] += 1
         return store
 
+    def drain_counter(self) -> int:
+        """Messages received so far: spin_node keeps spinning after Ctrl-C while it grows."""
+        return sum(self.received.values())
+
     def close(self) -> None:
-        """Add the topics that got no message, close the bag, print a one-line summary."""
+        """Add the topics that got no message, close the bag, print a one-line summary.
+
+        Runs once (spin_node's call or at exit, whichever comes first).
+        """
         if getattr(self, '_closed', True):
             return
         self._closed = True
+        atexit.unregister(self.close)
         for topic, msgtype in self.types.items():
             if topic not in self.writer.counts:
                 self.writer.add_topic(topic, msgtype, self._offers(topic))

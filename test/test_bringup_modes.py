@@ -1,0 +1,62 @@
+"""bringup beyond the default run: Ctrl-C in the middle, and the realtime mode."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import numpy as np
+import yaml
+
+from rlfj_control.bag.reader import read_bag, read_mcap_independent
+
+from conftest import CONFIG, executable, run_command
+
+
+def short_config(tmp_path, **plant):
+    data = yaml.safe_load((CONFIG / 'paper.yaml').read_text())
+    data['plant']['ros__parameters'].update(plant)
+    path = tmp_path / 'short.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_ctrl_c_mid_run_stops_every_node_and_leaves_a_readable_bag(tmp_path):
+    bag = tmp_path / 'bag'
+    log = tmp_path / 'bringup.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([executable('bringup'), '--bag', str(bag)], stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True)
+        deadline = time.monotonic() + 60
+        while 'starting at t = 0' not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        time.sleep(3.0)
+        proc.send_signal(signal.SIGINT)          # what Ctrl-C in the terminal sends
+        assert proc.wait(timeout=60) == 130, log.read_text()
+    text = log.read_text()
+    assert 'Ctrl-C: stopping every node' in text and f'bag: {bag}' in text
+    data = read_bag(bag, require=('/joint_states', '/motor_commands'))
+    n = data.counts['/joint_states']
+    assert 100 < n < 10_001                      # stopped part-way
+    assert abs(data.counts['/motor_commands'] - n) <= 1
+    assert read_mcap_independent(bag) == {t: c for t, c in data.counts.items() if c}
+    assert np.all(np.diff(data.joint_states.stamp) > 0)
+
+
+def test_realtime_mode_runs_at_the_configured_rate(tmp_path):
+    bag = tmp_path / 'bag'
+    proc = run_command([executable('bringup'), '--bag', str(bag), '--mode', 'realtime',
+                        '--fail', 'none', '--params-file',
+                        str(short_config(tmp_path, duration_s=3.0))],
+                       timeout=120, log=tmp_path / 'bringup.log')
+    assert proc.returncode == 0
+    data = read_bag(bag, require=('/joint_states', '/motor_commands'))
+    stamps = data.joint_states.stamp
+    assert stamps.shape == (3001,) and np.allclose(np.diff(stamps), 1e-3)
+    # Realtime: each period uses the latest command; nearly every sample is answered.
+    assert data.counts['/motor_commands'] >= 0.9 * 3001
+    assert np.all(np.isfinite(data.joint_states.position))
+    text = (tmp_path / 'bringup.log').read_text()
+    assert 'realtime plant' in text and 'period(s) missed' in text

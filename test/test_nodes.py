@@ -1,0 +1,136 @@
+"""Node logic, in-process with real rclpy: message checks, pairing, services, parameters."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from rlfj_control.core.config import node_params
+from rlfj_control.core.law import RobustLaw
+from rlfj_control.nodes import wire
+from rlfj_control.nodes.controller import ControllerNode
+from rlfj_control.nodes.fault_injector import (FaultInjectorNode, parse_schedule_entry,
+                                               request_problem)
+from rlfj_control.core.params import ParameterError
+from rlfj_msgs.srv import ActuatorFault
+
+from conftest import CONFIG
+
+
+@pytest.fixture
+def ros():
+    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'paper.yaml')])
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def controller(ros):
+    node = ControllerNode()
+    yield node
+    node.destroy_node()
+
+
+def links(ns, q=1.2, dq=0.3, names=('joint1',)):
+    return wire.joint_state(ns, names, [q], [dq], [0.0])
+
+
+def motors(ns, qm=(1.25, 1.3), dqm=(0.2, 0.4), names=('joint1_motor1', 'joint1_motor2')):
+    return wire.joint_state(ns, names, qm, dqm, [0.0, 0.0])
+
+
+def test_controller_pairs_by_stamp_and_answers_with_the_core_law(controller):
+    controller.on_links(links(5_000_000))
+    assert controller.samples == 0                       # half a snapshot: no command yet
+    controller.on_motors(motors(4_000_000))              # another sample's half: no pair
+    assert controller.samples == 0
+    controller.on_motors(motors(5_000_000))
+    assert controller.samples == 1
+    ns, cmd, state = controller._last
+    assert ns == 5_000_000 and (cmd.header.stamp.sec, cmd.header.stamp.nanosec) == (0, 5_000_000)
+    law = RobustLaw.from_params(node_params(CONFIG / 'paper.yaml', 'controller'))
+    out = law.step(0.005, np.array([1.2]), np.array([0.3]), np.array([1.25]), np.array([0.2]),
+                   np.array([1.3]), np.array([0.4]))
+    assert cmd.u_m1.tolist() == out.u_m[0].tolist() and cmd.u_m2.tolist() == out.u_m[1].tolist()
+    assert state.e_l.tolist() == out.e_L.tolist() and state.x_norm == out.x_norm
+    assert controller._links == {} and controller._motors == {}   # the stale half is dropped
+
+
+def test_controller_accepts_reordered_motor_names(controller):
+    controller.on_links(links(2_000_000))
+    controller.on_motors(motors(2_000_000, qm=(1.3, 1.25), dqm=(0.4, 0.2),
+                                names=('joint1_motor2', 'joint1_motor1')))
+    assert controller.rejected == 0 and controller.samples == 1
+    reordered = controller._last[1].u_m1.tolist()
+    law = RobustLaw.from_params(node_params(CONFIG / 'paper.yaml', 'controller'))
+    out = law.step(0.002, np.array([1.2]), np.array([0.3]), np.array([1.25]), np.array([0.2]),
+                   np.array([1.3]), np.array([0.4]))
+    assert reordered == out.u_m[0].tolist()
+
+
+@pytest.mark.parametrize('bad', [
+    lambda: links(1, q=math.nan), lambda: links(1, dq=math.inf), lambda: links(1, names=('j9',)),
+    lambda: wire.joint_state(1, ['joint1'], [1.0, 2.0], [0.0, 0.0], [0, 0]),
+])
+def test_controller_rejects_and_counts_bad_link_states(controller, bad):
+    controller.on_links(bad())
+    controller.on_motors(motors(1))
+    assert controller.rejected == 1 and controller.samples == 0
+
+
+def test_controller_answers_a_resent_sample_with_the_same_command(controller):
+    for _ in range(2):
+        controller.on_links(links(7_000_000))
+        controller.on_motors(motors(7_000_000))
+    assert controller.samples == 1        # computed once, published twice
+
+
+def test_controller_parameter_change_is_validated_and_applied_between_samples(controller):
+    bad = controller.set_parameters([Parameter('k_L', value=-3.0)])[0]
+    assert not bad.successful and "'k_L'" in bad.reason and '> 0' in bad.reason
+    ok = controller.set_parameters([Parameter('k_L', value=20.0)])[0]
+    assert ok.successful
+    assert controller.law.gains.k_L == 110.0      # not inside the current sample
+    controller.on_links(links(1_000_000))
+    controller.on_motors(motors(1_000_000))
+    assert controller.law.gains.k_L == 20.0
+
+
+def test_schedule_entries():
+    assert parse_schedule_entry('fail joint1 2 3.0', ['joint1']) == (True, 'joint1', 2, 3.0)
+    assert parse_schedule_entry('restore joint1 1 5', ['joint1']) == (False, 'joint1', 1, 5.0)
+    for bad, words in (('fail joint1 2', 'is not'), ('break joint1 2 3', 'fail or restore'),
+                       ('fail joint7 2 3', 'unknown joint'), ('fail joint1 3 3', 'actuator')):
+        with pytest.raises(ParameterError, match=words):
+            parse_schedule_entry(bad, ['joint1'])
+    assert request_problem('joint1', 2, ['joint1']) == ''
+
+
+def test_fault_service_over_dds(ros):
+    injector = FaultInjectorNode()
+    client_node = rclpy.create_node('test_client')
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(injector)
+    executor.add_node(client_node)
+    fail = client_node.create_client(ActuatorFault, '/fail_actuator')
+    restore = client_node.create_client(ActuatorFault, '/restore_actuator')
+    assert fail.wait_for_service(timeout_sec=10.0)
+
+    def call(client, **req):
+        future = client.call_async(ActuatorFault.Request(**req))
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        return future.result()
+
+    res = call(fail, joint='elbow', actuator=2, at_time_s=0.0)
+    assert not res.success and 'unknown joint' in res.message and 'joint1' in res.message
+    res = call(fail, joint='joint1', actuator=3, at_time_s=0.0)
+    assert not res.success and 'actuator 3' in res.message
+    res = call(fail, joint='joint1', actuator=2, at_time_s=3.0)
+    assert res.success and 'requested' in res.message
+    res = call(restore, joint='joint1', actuator=2, at_time_s=0.0)
+    assert res.success and 'not failed' in res.message    # no plant announced the failure
+    injector.destroy_node()
+    client_node.destroy_node()
