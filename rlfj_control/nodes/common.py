@@ -9,6 +9,7 @@ from typing import Any, Callable, Sequence
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -94,8 +95,9 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
 
     SIGINT and SIGTERM only ask the loop to stop (rclpy's own handlers would shut the context
     down under the node's feet): the node then still has its context, so a node with a
-    ``drain_counter()`` (the recorder) keeps taking the messages already on their way until
-    none has come for DRAIN_QUIET_S, and ``close()`` runs before the node is destroyed.
+    ``drain_counter()`` (the recorder, the controller) keeps taking the messages already on
+    their way until none has come for DRAIN_QUIET_S, every publisher waits until its readers
+    have acknowledged what it sent, and ``close()`` runs before the node is destroyed.
     A ParameterError at start-up is printed as one line and exits with status 2.
     """
     stop = []
@@ -113,6 +115,8 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
         status = getattr(node, 'exit_status', 0)
         if hasattr(node, 'drain_counter'):
             _drain(executor, node)
+        for pub in node.publishers:     # what is sent reaches the readers before we exit
+            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
     except ParameterError as exc:
         print(f'[ERROR] bad parameter: {exc}', file=sys.stderr)
         status = 2
@@ -130,6 +134,7 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
     return status
 
 
+ACK_TIMEOUT_S = 5.0
 DRAIN_QUIET_S = 0.3
 DRAIN_LIMIT_S = 10.0
 

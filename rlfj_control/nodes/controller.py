@@ -33,6 +33,7 @@ class ControllerNode(Node):
         self.configure(declare_parameters(self, CONTROLLER_PARAMS, on_change=self.stage))
         self.rejected = 0
         self.samples = 0
+        self.received = 0
         self.non_finite = 0
         self._links: dict[int, tuple] = {}
         self._motors: dict[int, tuple] = {}
@@ -84,7 +85,12 @@ class ControllerNode(Node):
         self._arrived(self._motors, stamp_ns(msg.header.stamp),
                       (qm[:half], dqm[:half], qm[half:], dqm[half:]))
 
+    def drain_counter(self) -> int:
+        """State messages received: after Ctrl-C the node answers what is still queued."""
+        return self.received
+
     def _arrived(self, store: dict, ns: int, arrays: tuple) -> None:
+        self.received += 1
         store[ns] = arrays
         if ns in self._links and ns in self._motors:
             links, motors = self._links.pop(ns), self._motors.pop(ns)
@@ -122,6 +128,11 @@ class ControllerNode(Node):
         self.pub_state.publish(state)
         self._last = (ns, cmd, state)
         self.samples += 1
+
+    def close(self) -> None:
+        """Called by spin_node at exit: the counts a user (and the tests) compare with the bag."""
+        self.get_logger().info(f'answered {self.samples} sample(s); rejected {self.rejected} '
+                               f'message(s); {self.non_finite} non-finite command(s) replaced')
 
     def state_message(self, header, out: LawOutput) -> ControllerState:
         s = ControllerState()
