@@ -53,13 +53,25 @@ class NodeProcess:
         self.proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1,
                                      start_new_session=True)
+        self.lines: list[str] = []
         self._pump = threading.Thread(target=self._forward, daemon=True)
         self._pump.start()
 
     def _forward(self) -> None:
         for line in self.proc.stdout:
+            self.lines.append(line)
             sys.stdout.write(f'[{self.name}] {line}')
             sys.stdout.flush()
+
+    def wait_for_line(self, words: Sequence[str], timeout: float) -> None:
+        """Wait until one output line holds every one of ``words``."""
+        deadline = time.monotonic() + timeout
+        while not any(all(w in line for w in words) for line in list(self.lines)):
+            if self.proc.poll() is not None:
+                raise RuntimeError(f'{self.name} exited with status {self.proc.returncode}')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{self.name}: no line with {list(words)} in {timeout:g} s')
+            time.sleep(0.05)
 
     def interrupt(self) -> None:
         if self.proc.poll() is None:
@@ -167,6 +179,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             argv = [str(lib / name), '--ros-args', '--params-file', str(params_file),
                     '--params-file', str(override_file)]
             procs[name] = NodeProcess(name, argv, env)
+            if name == 'fault_injector':
+                # What the controller publishes reaches the bag only once the recorder's
+                # subscriptions are matched with it: the plant starts the run after that.
+                procs['recorder'].wait_for_line(
+                    ('matched publishers of', '/motor_commands', '/controller_state'), 60.0)
             if name == 'fault_injector' and fault is not None:
                 msg = call_fail_service(plant['joints'][fault.joint], fault.actuator,
                                         fault.at_time, timeout=30.0)

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import yaml
 
-from rlfj_control.bag.reader import read_bag, read_mcap_independent
+from rlfj_control.bag.reader import FAILED, RESTORED, read_bag, read_mcap_independent
 
 from conftest import CONFIG, executable, run_command
 
@@ -65,3 +65,24 @@ def test_realtime_mode_runs_at_the_configured_rate(tmp_path):
     assert answered > 0 and data.counts['/motor_commands'] == answered
     assert set(data.motor_commands.stamp) <= set(stamps)
     assert 'realtime plant' in text and re.search(r'\d+ period\(s\) missed', text)
+
+
+def test_scheduled_failure_and_restore(tmp_path):
+    """The fault injector's schedule parameter: fail at 0.5 s, restore at 1.5 s."""
+    config = short_config(tmp_path, duration_s=2.0)
+    data = yaml.safe_load(config.read_text())
+    data['fault_injector']['ros__parameters']['schedule'] = \
+        'fail joint1 2 0.5; restore joint1 2 1.5'
+    config.write_text(yaml.safe_dump(data))
+    bag = tmp_path / 'bag'
+    proc = run_command([executable('bringup'), '--bag', str(bag), '--fail', 'none',
+                        '--params-file', str(config)], timeout=120, log=tmp_path / 'log')
+    assert proc.returncode == 0
+    data = read_bag(bag, require=('/motor_states', '/fault_events'))
+    assert [(f.stamp_s, f.actuator, f.kind, f.source) for f in data.fault_events] == \
+        [(0.5, 2, FAILED, 'schedule'), (1.5, 2, RESTORED, 'schedule')]
+    ms = data.motor_states
+    tau2 = ms.effort[:, ms.names.index('joint1_motor2')]
+    failed = (ms.stamp > 0.5) & (ms.stamp <= 1.5)
+    assert np.all(tau2[failed] == 0.0)
+    assert np.count_nonzero(tau2[ms.stamp > 1.5]) == np.count_nonzero(ms.stamp > 1.5)

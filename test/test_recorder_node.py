@@ -132,7 +132,7 @@ def test_offered_qos_recorded_as_rosbag2_does(tmp_path, ros_node, node_process):
     # A topic nobody published: the system's offer.
     [offer] = topics['/motor_commands']['topic_metadata']['offered_qos_profiles']
     assert (offer['reliability'], offer['durability'], offer['depth']) == \
-        ('reliable', 'volatile', 100)
+        ('reliable', 'volatile', STREAM_QOS.depth)
 
 
 def test_sigterm_closes_the_bag(tmp_path, ros_node, node_process):

@@ -214,8 +214,9 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Initial link velocity; the rotors start at dq_mi = dq / Gamma_i.',
               length='joints'),
     ParamSpec('start_subscribers', 'integer', 1, '-',
-              'Lockstep: the number of subscribers joint_states must have before step 0 '
-              'is published (the controller; bringup adds the recorder).', minimum=0, maximum=64),
+              'Matched subscribers /joint_states and /motor_states must have (and /clock one '
+              'fewer: the controller does not take it) before sample 0 is published: 1 is the '
+              'controller; bringup sets 2 (controller and recorder).', minimum=0, maximum=64),
 )
 
 # --- Robust controller node (rlfj_control.nodes.controller). ---

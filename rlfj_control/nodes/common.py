@@ -18,8 +18,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rlfj_control.core.params import ParameterError, ParamSpec, check_value, validate
 
 # Per-step data (states, commands, controller state, /clock): reliable, so a lockstep loop and
-# the recorder lose nothing; a deep queue so a slow subscriber does not block a step.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# the recorder lose nothing. The depth is the writer's history too: a reliable KEEP_LAST writer
+# drops its oldest unacknowledged sample when full, so it must hold what a reader that stalls
+# for a moment (the recorder flushing a chunk on a loaded machine) has not acknowledged yet:
+# 1000 samples, a second at 1 kHz.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 # Fault requests and events: rare, and a late joiner must still see them.

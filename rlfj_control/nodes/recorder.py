@@ -29,6 +29,7 @@ from rlfj_control.nodes.common import EVENT_QOS, STREAM_QOS, declare_parameters,
 
 TYPE_LOOKUP_S = 3.0      # how long to wait for an unknown topic to appear in the graph
 FLUSH_PERIOD_S = 0.5     # MCAP chunk flush period
+MATCH_REPORT_S = 0.1     # how often the matched publishers are checked
 # Subscriptions keep a deep queue: a recorder that falls behind for a moment drops nothing.
 RECORD_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                                reliability=ReliabilityPolicy.RELIABLE,
@@ -92,6 +93,8 @@ class Recorder(Node):
         self._subs = [self.create_subscription(classes[t], t, self._callback(t),
                                                self._sub_qos[t], raw=True) for t in topics]
         self.create_timer(FLUSH_PERIOD_S, self.writer.flush)
+        self._matched: set[str] = set()
+        self.create_timer(MATCH_REPORT_S, self.report_matched)
         print(f'[recorder] recording {len(topics)} topics to {self.bag_path}', flush=True)
         self.get_logger().info(f'recording {", ".join(topics)} to {self.bag_path}')
 
@@ -141,6 +144,18 @@ class Recorder(Node):
             self.writer.write(topic, data, now)
             self.received[topic] += 1
         return store
+
+    def report_matched(self) -> None:
+        """Print the topics whose publishers are matched, each time that set grows.
+
+        Matching is the DDS endpoint match (what must hold before a message can reach the
+        bag), not the graph view: bringup waits for this line before starting the plant.
+        """
+        now = {t for t, sub in zip(self.types, self._subs) if sub.get_publisher_count() > 0}
+        if not now <= self._matched:
+            self._matched |= now
+            print(f"[recorder] matched publishers of: {', '.join(sorted(self._matched))}",
+                  flush=True)
 
     def drain_counter(self) -> int:
         """Messages received so far: spin_node keeps spinning after Ctrl-C while it grows."""

@@ -57,7 +57,8 @@ class PlantNode(Node):
         self.pub_motors = self.create_publisher(wire.JointState, wire.MOTOR_STATES, STREAM_QOS)
         self.pub_clock = self.create_publisher(Clock, wire.CLOCK, STREAM_QOS)
         self.pub_events = self.create_publisher(FaultEvent, wire.FAULT_EVENTS, EVENT_QOS)
-        self.create_subscription(MotorCommand, wire.MOTOR_COMMANDS, self.on_command, STREAM_QOS)
+        self.sub_commands = self.create_subscription(MotorCommand, wire.MOTOR_COMMANDS,
+                                                     self.on_command, STREAM_QOS)
         self.create_subscription(FaultEvent, wire.FAULT_REQUESTS, self.on_fault_request,
                                  EVENT_QOS)
         self._wait_timer = self.create_timer(0.05, self.wait_to_start)
@@ -68,11 +69,17 @@ class PlantNode(Node):
 
     # --- start-up -------------------------------------------------------------------------
     def wait_to_start(self) -> None:
-        """Start once the expected subscribers are there (and a grace for endpoint matching)."""
+        """Start once the expected subscribers are matched (and a grace period).
+
+        Matched means the DDS endpoints know each other, so the first sample reaches them:
+        start_subscribers on /joint_states and /motor_states, all but the controller (which
+        does not take /clock) on /clock, and a publisher of /motor_commands.
+        """
         need = self.params['start_subscribers']
-        ready = (self.count_subscribers(wire.JOINT_STATES) >= need
-                 and self.count_subscribers(wire.MOTOR_STATES) >= need
-                 and (need == 0 or self.count_publishers(wire.MOTOR_COMMANDS) >= 1))
+        ready = (self.pub_links.get_subscription_count() >= need
+                 and self.pub_motors.get_subscription_count() >= need
+                 and self.pub_clock.get_subscription_count() >= need - 1
+                 and (need == 0 or self.sub_commands.get_publisher_count() >= 1))
         if not ready:
             self._ready_since = None
             return
