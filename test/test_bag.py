@@ -129,7 +129,7 @@ def test_metadata_yaml_is_rosbag2_v9(tmp_path):
         [qos] = meta['offered_qos_profiles']     # v9: a list of maps with policy names
         assert qos['reliability'] == 'reliable' and qos['history'] == 'keep_last'
         assert qos['durability'] == ('transient_local' if name in FAULT_TOPICS else 'volatile')
-        assert qos['depth'] == 100
+        assert qos['depth'] == (EVENT_QOS if name in FAULT_TOPICS else STREAM_QOS).depth
         assert set(qos['deadline']) == {'sec', 'nsec'}
 
 
