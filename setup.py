@@ -28,6 +28,7 @@ setup(
             'recorder = rlfj_control.nodes.recorder:main',
             'bringup = rlfj_control.bringup:main',
             'simulate = rlfj_sim.offline:main',
+            'bag_reindex = rlfj_control.bag.reindex:main',
         ],
     },
 )

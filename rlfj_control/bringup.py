@@ -120,6 +120,17 @@ def summarize(bag: Path) -> str:
     return format_summary(bag_summary(bag))
 
 
+LOCKSTEP_WATCHDOG_S = 1.0
+
+
+def _sets(params_file: Path, name: str) -> bool:
+    """True when the params file gives the controller ``name`` (in '/**' or its section)."""
+    from rlfj_control.core.config import read_params_file
+    data = read_params_file(params_file)
+    return any(name in data.get(k, {}).get('ros__parameters', {})
+               for k in ('/**', 'controller', '/controller'))
+
+
 def parse_args(argv: Sequence[str] | None):
     ap = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
     ap.add_argument('--params-file', type=Path, default=None,
@@ -166,6 +177,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     overrides = {'recorder': {'bag_path': str(bag)}, 'plant': {'start_subscribers': 2}}
     if args.mode:
         overrides['plant']['mode'] = args.mode
+    # Lockstep: the plant waits for every command, so a short wall-clock stall of a loaded
+    # machine must not trip the controller's watchdog (its zero command would be ignored by the
+    # plant but land in the bag); unless the params file sets watchdog_s, allow a second.
+    if (args.mode or plant['mode']) == 'lockstep' and not _sets(params_file, 'watchdog_s'):
+        overrides['controller'] = {'watchdog_s': LOCKSTEP_WATCHDOG_S}
     override_dir = tempfile.TemporaryDirectory(prefix='rlfj_bringup_')
     override_file = Path(override_dir.name, 'overrides.yaml')
     override_file.write_text(yaml.safe_dump(

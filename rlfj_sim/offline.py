@@ -1,6 +1,6 @@
 """Offline (no ROS) closed-loop simulation: the plant and the law in one process.
 
-Runs the same :class:`~rlfj_sim.plant.Plant` and :class:`~rlfj_control.core.law.RobustLaw` in
+Runs the same :class:`~rlfj_sim.plant.Plant` and :func:`~rlfj_control.core.law.make_law` law in
 the same order as the lockstep ROS loop (apply due faults, sample the state, compute the law,
 hold the command for one period), so the two agree to rounding.
 """
@@ -14,7 +14,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from rlfj_control.core.config import node_params
-from rlfj_control.core.law import RobustLaw
+from rlfj_control.core.law import make_law
 from rlfj_control.core.metrics import format_summary, scenario_summary
 from rlfj_control.core.params import ParameterError
 from rlfj_control.core.timebase import from_ns, to_ns
@@ -43,7 +43,7 @@ def simulate(plant_params: Mapping, controller_params: Mapping,
              faults: Sequence[FaultAction] = ()) -> Trace:
     """Run ``plant_params['duration_s']`` of simulated time in lockstep."""
     plant = Plant.from_params(plant_params)
-    law = RobustLaw.from_params(controller_params)
+    law = make_law(controller_params)
     for f in faults:
         plant.request_fault(f)
     n = plant.n

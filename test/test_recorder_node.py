@@ -15,11 +15,14 @@ from test_bag import messages_on_disk
 
 from rlfj_control.bag.reader import FaultRecord, read_bag, read_mcap_independent
 from rlfj_control.bag.writer import make_typestore
+from rlfj_control.core.params import RECORDER_PARAMS
 from rlfj_control.nodes.common import EVENT_QOS, STREAM_QOS
 
 RECORDER = 'rlfj_control.nodes.recorder'
 N = 300
 SYSTEM_TOPICS = STREAM_TOPICS + FAULT_TOPICS
+
+DEFAULT_TOPICS = next(s.default for s in RECORDER_PARAMS if s.name == 'topics')
 
 
 def start_recorder(node_process, bag, topics=None, **kwargs):
@@ -110,7 +113,7 @@ def test_offered_qos_recorded_as_rosbag2_does(tmp_path, ros_node, node_process):
     js = node.create_publisher(type(step_messages(0)[0][1]), '/joint_states', STREAM_QOS)
     fe = node.create_publisher(type(fault_message(0)), '/fault_events', EVENT_QOS)
     rec = start_recorder(node_process, bag)
-    rec.wait_for_line('recording 7 topics')
+    rec.wait_for_line(f'recording {len(DEFAULT_TOPICS)} topics')
     wait_for_subscribers([js, fe])
     js.publish(step_messages(0)[0][1])
     fe.publish(fault_message(0))
@@ -119,7 +122,7 @@ def test_offered_qos_recorded_as_rosbag2_does(tmp_path, ros_node, node_process):
     assert rec.wait() == 0, rec.output()
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
-    assert set(topics) == set(SYSTEM_TOPICS)       # topics without messages too
+    assert set(topics) == set(DEFAULT_TOPICS)      # topics without messages too
     assert {t: e['message_count'] for t, e in topics.items() if e['message_count']} == \
         {'/joint_states': 1, '/fault_events': 1}
     # What the graph reports about the publisher, as ros2 bag record stores it.
@@ -140,7 +143,7 @@ def test_sigterm_closes_the_bag(tmp_path, ros_node, node_process):
     bag = tmp_path / 'bag'
     pub = node.create_publisher(type(step_messages(0)[0][1]), '/joint_states', STREAM_QOS)
     rec = start_recorder(node_process, bag)
-    rec.wait_for_line('recording 7 topics')
+    rec.wait_for_line(f'recording {len(DEFAULT_TOPICS)} topics')
     wait_for_subscribers([pub])
     for i in range(10):
         pub.publish(step_messages(i)[0][1])

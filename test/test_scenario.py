@@ -75,7 +75,8 @@ def test_actuator_2_torque_is_zero_after_the_fault_and_not_before(bag):
 
 def test_bag_opens_with_the_independent_mcap_reader(bag):
     counts = read_mcap_independent(bag.path)
-    assert counts == {t: bag.counts[t] for t in TOPICS}
+    assert counts == {t: c for t, c in bag.counts.items() if c}
+    assert bag.counts['/diagnostics'] > 0           # the nodes' /diagnostics are recorded too
 
 
 def test_two_lockstep_runs_give_identical_state_traces(runs):

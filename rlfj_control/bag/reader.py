@@ -30,6 +30,7 @@ EXPECTED_TYPES = {
     '/fault_events': 'rlfj_msgs/msg/FaultEvent',
     '/fault_requests': 'rlfj_msgs/msg/FaultEvent',
     '/clock': 'rosgraph_msgs/msg/Clock',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 

@@ -10,6 +10,7 @@ bounded through (3.42)-(3.43).
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -57,6 +58,8 @@ class ModelBounds:
 
     def gravity_bound(self, q: np.ndarray) -> np.ndarray:
         """Per-joint bound on |G(q)| over the box."""
+        if self.convention == 'const':
+            return self.g_U
         trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
         return self.g_U * np.abs(trig)
 
@@ -66,8 +69,22 @@ def model_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
     """Bounds of the box nominal * [1 - u, 1 + u] on link mass and length, J_i, B_i, K_i."""
     lo, hi = 1.0 - uncertainty, 1.0 + uncertainty
     links = nominal.links
-    inertia = links.mass * links.length ** 2          # single link: M = m L^2, monotone
     acts = (nominal.act1, nominal.act2)
+    if not hasattr(links, 'convention') or type(links).__name__ != 'SingleLink':
+        # other arms (TwoLink): extremes of M over theta-box corners and q (inertia_extremes);
+        # |G_j(q)| bounded by its upper-corner coefficients with |trig| <= 1 ('const')
+        m_L, m_U = inertia_extremes(links, uncertainty)
+        th_hi = theta_range(links, uncertainty)[1]
+        g_U = np.abs(links.with_params(links.mass * hi, links.length * hi).gravity_b(
+            np.zeros((1, links.n)) + (math.pi / 2 if links.convention == 'sin' else 0.0)))[0]
+        g_U = np.full(links.n, float(np.sum(np.abs(g_U)))) if th_hi.size else g_U
+        return ModelBounds(m_U=m_U, m_L=m_L, j_U=tuple(a.J * hi for a in acts),
+                           j_L=tuple(a.J * lo for a in acts),
+                           kbar_U=tuple(a.K_bar * hi for a in acts),
+                           kbar_L=tuple(a.K_bar * lo for a in acts),
+                           b_U=tuple(a.B * hi for a in acts), gamma=tuple(a.gamma for a in acts),
+                           g_U=g_U, convention='const', T_L_bound=T_L_bound, T_m_bound=T_m_bound)
+    inertia = links.mass * links.length ** 2          # single link: M = m L^2, monotone
     return ModelBounds(
         m_U=float(np.max(inertia)) * hi ** 3,
         m_L=float(np.min(inertia)) * lo ** 3,
@@ -117,3 +134,108 @@ def rho_pi(b: ModelBounds, i: int, q: np.ndarray, dq_m: np.ndarray, z: tuple,
     j_over_gamma = float(np.max(b.j_U[i] / b.gamma[i]))
     return (nrm(b.b_U[i] * dq_m) + nrm(b.gamma[i] * b.kbar_U[i] * z[i])
             + b.T_m_bound * math.sqrt(n) + nrm(eta) + j_over_gamma * acc_bound)
+
+
+# --- Residual bounds for derivative_mode 'model' (nominal feedforward at every level) -------
+
+@dataclass(frozen=True)
+class ResidualBounds:
+    """What the 'model' mode needs to bound the residual w - w_hat of (3.4), (3.10), (3.14).
+
+    The link dynamics are linear in base parameters theta (M a + V_m v + G = Y theta); each
+    theta_k is a product of box parameters with positive powers, so it is monotone and its
+    range over the box is [theta_k(lower corner), theta_k(upper corner)]. With
+    delta_k = max |theta_k - theta_hat_k| the residual of any term of that form obeys
+    ||Y (theta - theta_hat)|| <= || |Y| delta || (triangle inequality entry by entry), which is
+    what :func:`link_residual` evaluates (with the smooth |.| of (3.45), so the bound is smooth
+    and still an upper bound).
+    """
+
+    delta_theta: np.ndarray     # (p,)
+    rel_K: float                # |K_bar_i - K_bar_hat_i| <= rel_K K_bar_hat_i, same for K_bar_T
+    dKbar: tuple                # per actuator: rel_K * K_bar_hat_i, per joint
+    dJ: tuple                   # per actuator: |J_i - J_hat_i| bound, per joint
+    dB: tuple                   # per actuator: |B_i - B_hat_i| bound, per joint
+    J_U: tuple                  # per actuator: upper bound of J_i, per joint
+    m_L: float                  # lambda_min{M(q)} over box and q, (2.5)
+    T_L_bound: float
+    T_m_bound: float
+
+
+def theta_range(links, uncertainty: float):
+    """(lower, upper) base parameters over the box nominal * [1 - u, 1 + u] of mass, length."""
+    lo = links.with_params(links.mass * (1 - uncertainty), links.length * (1 - uncertainty))
+    hi = links.with_params(links.mass * (1 + uncertainty), links.length * (1 + uncertainty))
+    return lo.theta(), hi.theta()
+
+
+def inertia_extremes(links, uncertainty: float, samples: int = 73) -> tuple[float, float]:
+    """(min lambda_min, max lambda_max) of M(q) over the box (2.5).
+
+    Evaluated over the physical parameter box (every mass and length at 1 - u, 1, 1 + u:
+    the corners and mid-points) and, for arms, the relative angle q_2 on a grid of ``samples``
+    points. (Over the theta box, treating the base parameters as independent, lambda_min would
+    be attained at corners but is negative for the 2-link arm at +/-50 %: the theta box holds
+    non-physical combinations.) For the single link M = m L^2 is monotone and the corners are
+    exact.
+    """
+    n = links.n
+    q = np.zeros((samples, n))
+    if n > 1:
+        q[:, 1] = np.linspace(-math.pi, math.pi, samples)
+    levels = (1.0 - uncertainty, 1.0, 1.0 + uncertainty)
+    lam_min, lam_max = math.inf, 0.0
+    for f in itertools.product(levels, repeat=2 * n):
+        arm = links.with_params(links.mass * np.array(f[:n]), links.length * np.array(f[n:]))
+        ev = np.linalg.eigvalsh(arm.inertia_b(q))
+        lam_min, lam_max = min(lam_min, float(ev.min())), max(lam_max, float(ev.max()))
+    return lam_min, lam_max
+
+
+def _inertia_from_theta(links, theta: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """M(q) for base parameters theta (M is linear in theta: sum of theta_k dM/dtheta_k)."""
+    P, n = q.shape
+    zero = np.zeros((P, n))
+    M = np.zeros((P, n, n))
+    for k in range(theta.size):
+        e = np.zeros(theta.size)
+        e[k] = 1.0
+        for j in range(n):
+            a = zero.copy()
+            a[:, j] = 1.0
+            col = np.einsum('pik,k->pi', links.regressor_b(q, zero, zero, a), e)
+            col_g = np.einsum('pik,k->pi', links.regressor_b(q, zero, zero, zero), e)
+            M[:, :, j] += theta[k] * (col - col_g)
+    return M
+
+
+def residual_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
+                    T_m_bound: float) -> ResidualBounds:
+    """Residual bounds over the box nominal * [1 - u, 1 + u] (link mass and length, J_i, B_i,
+    K_i; gear ratios and gravity known)."""
+    links = nominal.links
+    lo, hi = theta_range(links, uncertainty)
+    th = links.theta()
+    acts = (nominal.act1, nominal.act2)
+    m_L, _ = inertia_extremes(links, uncertainty)
+    return ResidualBounds(
+        delta_theta=np.maximum(hi - th, th - lo),
+        rel_K=uncertainty,
+        dKbar=tuple(uncertainty * a.K_bar for a in acts),
+        dJ=tuple(uncertainty * a.J for a in acts),
+        dB=tuple(uncertainty * a.B for a in acts),
+        J_U=tuple((1 + uncertainty) * a.J for a in acts),
+        m_L=m_L,
+        T_L_bound=T_L_bound,
+        T_m_bound=T_m_bound,
+    )
+
+
+def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.ndarray:
+    """Smooth upper bound of ||(M - M_hat) a + (V_m - V_m_hat) v + G - G_hat|| at P points.
+
+    ``|| sqrt(Y^2 + sigma) delta ||`` with the smooth |.| and the smooth norm ||.||_s (3.45).
+    """
+    Y = links.regressor_b(q, dq, v, a)
+    per_joint = np.sqrt(Y * Y + sigma) @ rb.delta_theta
+    return np.sqrt(np.sum(per_joint * per_joint, axis=-1) + sigma)

@@ -133,3 +133,418 @@ class RobustLaw:
         x_norm = math.sqrt(float(r_L @ r_L + sum(e @ e for e in eta) + sum(p @ p for p in Pi)))
         return LawOutput(q_d, dq_d, e_L, de_L, r_L, u_L, tuple(eta), tuple(u_eta), tuple(Pi),
                          tuple(u_m), rho_L, tuple(rho_eta), tuple(rho_pi), gamma_2, x_norm)
+
+
+# =============================================================================================
+# derivative_mode 'model': the design as the analysis intends
+# =============================================================================================
+
+def _soft_limit(x: np.ndarray, limit: float) -> np.ndarray:
+    """x / (1 + (x / L)^4)^(1/4): smooth (C-infinity), odd, |.| < L, and x to within
+    (x / L)^4 / 4 relative for |x| << L (2.5e-4 at x = 0.18 L); identity for L <= 0."""
+    if limit <= 0.0:
+        return x
+    y = x * (1.0 / limit)
+    y2 = y * y
+    return x / np.sqrt(np.sqrt(1.0 + y2 * y2))
+
+
+def _cutoff(s: np.ndarray):
+    """psi(s) = (1 - s)^5 (1 + 5 s + 10 s^2 + 10 s^3) on [0, 1] (0 after): psi, psi', psi''.
+
+    psi(0) = 1, psi'(0) = 0, psi''(0) = -10, third derivative 0 at s = 0, and every derivative
+    up to the 4th vanishes at s = 1 (the torque, which sees the 4th derivative of the
+    reference, stays continuous). Among (1 - s)^5 (1 + 5 s + c2 s^2 + c3 s^3) this shape
+    (c2 = c3 = 10) gave the smallest nominal open-loop rotor torque for the paper's start
+    (23 N m peak at T = 1 s, against 77 N m for c2 = c3 = 0), docs/design.md."""
+    s = np.clip(s, 0.0, 1.0)
+    u = 1.0 - s
+    u3 = u * u * u
+    u4 = u3 * u
+    P = 1.0 + s * (5.0 + s * (10.0 + 10.0 * s))
+    dP = 5.0 + s * (20.0 + 30.0 * s)
+    ddP = 20.0 + 60.0 * s
+    return u4 * u * P, u4 * (u * dP - 5.0 * P), u3 * (20.0 * P - 10.0 * u * dP + u * u * ddP)
+
+
+class ModelDerivativeLaw:
+    """The paper's cascade (3.1)-(3.17) with u_L_dot and u_eta_dot computed, not dropped.
+
+    Why this and not the 'zero' shortcut: without 1/2 u_L_dot in w_eta_i (3.10), the eta_i
+    loop (rate k_eta gamma_2 = 8.4 /s at the paper's gains) must follow a u_L whose slope in
+    r_L is (k_L gamma_2 + 2 rho_L^2 / eps_L) / k_bar_TL ~ 1e4 rad per rad/s: the windups lag
+    the embedded link torque by orders of magnitude in time scale and the loop diverges in
+    continuous time; the same holds for u_eta_dot at the Pi_i level. The analysis (3.27)-(3.29)
+    needs rho_eta_i >= ||w_eta_i|| including 1/2 u_L_dot, which then dominates rho_eta_i.
+    Computing the derivatives removes that term from what the robust terms must dominate.
+
+    How, with measured states only (Remark 3.1, Section III-D):
+
+    * ``u_L(t, q, dq)`` and ``u_eta_i(t, q, dq, q_m1, q_m2)`` are functions of measured
+      quantities; their time derivatives are directional derivatives along the state velocity
+      (1, dq, ddq_hat, dq_m1, dq_m2), where the only unmeasured component, the link
+      acceleration, comes from the nominal model (3.42): ddq_hat = M_hat^-1 (K_bar_hat_1 z_1 +
+      K_bar_hat_2 z_2 - V_m_hat dq - G_hat). They are taken by central differences of the
+      law's own functions (so any change of the law stays consistent with its derivative),
+      all points of one sample evaluated in one batched call.
+    * Nominal feedforward at each level: u_L = 2 K_bar_hat_T^-1 w_hat_L + k_bar_TL^-1 (k_L
+      gamma_2 r_L + v_L); u_eta_i = 1/2 u_L_dot_hat + K_bar_hat_i r_L + k_eta gamma_2 eta_i +
+      v_eta_i; u_mi = w_hat_pi_i + k_pi gamma_2 Pi_i + v_pi_i, with w_hat_* the nominal-model
+      values of (3.4), (3.14). The Lyapunov argument (3.23)-(3.34) is unchanged with w_* replaced
+      by the residuals w_* - w_hat_*, and the rho's bound only those residuals: model error of
+      the link dynamics (|Y| delta_theta, see bounds.link_residual), of K_bar, J, B, the
+      disturbances, and the derivative error dU/d(dq) (ddq - ddq_hat) with ||ddq - ddq_hat||
+      bounded through (3.42)-(3.43) and m_L.
+    * Smooth norms (3.44)-(3.45) throughout, so the derivatives exist (Remark 3.5).
+    * Start-up: the plant starts at zero windup under full gravity while the paper starts with
+      eta_i = Pi_i = 0 (Section V). At the first sample t0 the link therefore accelerates
+      away from q_d at a0 = ddq_d(t0) - ddq_hat(t0) (9.8 rad/s^2 in the paper's setting), and
+      any fast loop would answer that with torques far beyond the limit. The law tracks
+      q_d' = q_d - e_s(t) with e_s(t) = p(tau) psi(tau / T), tau = t - t0, T = ``startup_s``,
+      psi the cutoff of :func:`_cutoff` and p a cubic chosen so that e_s matches the measured
+      error, error rate, and the model error acceleration and jerk at t0, so e_L, r_L,
+      eta_i and
+      Pi_i start at (nearly) zero, and e_s and its first four derivatives reach zero at
+      t0 + T, after which q_d' = q_d (5.2) exactly. The link sags while the windup builds up
+      over T; the torque stays within the limit. A rebuild of the law (a parameter change)
+      starts a new blend from the state of that moment: a bumpless transfer.
+      ``LawOutput.e_L`` is always q_d - q against the paper's q_d.
+    """
+
+    FD_STEP_S = 2e-5        # central-difference step along the state velocity [s]
+    FD_STEP_DQ = 1e-5       # central-difference step in dq [rad/s] (Jacobians for the rho's)
+
+    def __init__(self, nominal, bounds: bnd.ModelBounds, rbounds: bnd.ResidualBounds,
+                 gains: Gains, trajectory: Sinusoid, sigma: float = 1e-6,
+                 startup_s: float = 0.0, rho_derivative_error: bool = False,
+                 windup_limit: float = 0.0, windup_rate_limit: float = 0.0,
+                 slope_max=(0.0, 0.0, 0.0)):
+        self.nominal = nominal
+        self.slope_max = tuple(float(x) for x in slope_max)
+        self.windup_limit = windup_limit
+        self.windup_rate_limit = windup_rate_limit
+        self.rho_derivative_error = rho_derivative_error
+        self.bounds = bounds
+        self.rbounds = rbounds
+        self.gains = gains
+        self.trajectory = trajectory
+        self.sigma = sigma
+        self.startup_s = startup_s
+        self.links = nominal.links
+        self.n = nominal.n
+        a1, a2 = nominal.act1, nominal.act2
+        self.inv_gamma = np.stack((1.0 / a1.gamma, 1.0 / a2.gamma))        # (2, n)
+        self.gamma = np.stack((a1.gamma, a2.gamma))
+        self.Kbar = np.stack((a1.K_bar, a2.K_bar))                         # (2, n)
+        self.inv_KT = 1.0 / (a1.K_bar + a2.K_bar)
+        self.J = np.stack((a1.J, a2.J))
+        self.B = np.stack((a1.B, a2.B))
+        rb = rbounds
+        self.dKbar = np.stack(rb.dKbar)
+        self.dJ = np.stack(rb.dJ)
+        self.dB = np.stack(rb.dB)
+        self.J_U = np.stack(rb.J_U)
+        self.gamma_2 = bounds.gamma_2                                     # (3.16)
+        self.kTL = bounds.kbar_TL
+        self.k_eta = np.asarray(gains.k_eta, float)[:, None]               # (2, 1)
+        self.k_pi = np.asarray(gains.k_pi, float)[:, None]
+        self.eps_eta = np.asarray(gains.eps_eta, float)[:, None]
+        self.eps_pi = np.asarray(gains.eps_pi, float)[:, None]
+        self.sqrt_n = math.sqrt(self.n)
+        self._root_sigma = math.sqrt(sigma)
+        self._acc_residual = 0.0
+        self.corrected = False
+        self.ff_error_terms = True
+        self._prev = None       # (t, dq, ddq_hat) of the previous sample ('corrected')
+        self._t0 = None
+        self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> 'ModelDerivativeLaw':
+        law = cls._from_params(p)
+        law.corrected = p['derivative_mode'] == 'corrected'
+        law.ff_error_terms = p['feedforward_error_terms']
+        return law
+
+    @classmethod
+    def _from_params(cls, p: Mapping) -> 'ModelDerivativeLaw':
+        nominal = model_from_params(p)
+        bounds = bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
+                                  p['T_m_bound_Nm'])
+        rbounds = bnd.residual_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
+                                      p['T_m_bound_Nm'])
+        gains = Gains(alpha=p['alpha_per_s'], k_L=p['k_L'], k_eta=tuple(p['k_eta']),
+                      k_pi=tuple(p['k_pi']), eps_L=p['eps_L'], eps_eta=tuple(p['eps_eta']),
+                      eps_pi=tuple(p['eps_pi']))
+        arr = lambda name: np.asarray(p[name], dtype=float)  # noqa: E731
+        traj = Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
+        return cls(nominal, bounds, rbounds, gains, traj, p['sigma'], p['startup_s'],
+                   p['rho_derivative_error'], p['windup_limit_rad'], p['windup_rate_limit_rad_s'],
+                   p['robust_slope_max'])
+
+    # --- smooth norms (3.45) over the last axis ------------------------------------------------
+    def _ns(self, y):
+        return np.sqrt(np.sum(y * y, axis=-1) + self.sigma)
+
+    def _nm(self, y):
+        return np.sqrt(np.sum(y * y, axis=-1) + self.sigma) - self._root_sigma
+
+    def _robust(self, y, rho, eps, slope_max=0.0):
+        """y rho_s^2 / (rho_s ||y||_m + eps + rho_s^2 / s_max): (3.44) with rho_s in the
+        denominator too (still >= the right-hand side of (3.48)) and, for s_max > 0, the slope at
+        y = 0 capped at s_max (the sampled-data limit, see :mod:`.sampled`). Lemma B.1 then
+        holds with eps + rho^2 / s_max in place of eps: the ball grows where rho is large
+        instead of the loop becoming unrealisable at the sample rate."""
+        rr = rho * rho
+        den = rho * self._nm(y) + eps
+        if slope_max > 0.0:
+            den = den + rr / slope_max
+        return y * (rr / den)[..., None]
+
+    # --- level 1: u_L(t, q, dq), P points --------------------------------------------------------
+    def _u_L(self, t, q, dq):
+        """u_L (P, n), r_L (P, n), rho_L (P,) at P points; t (P, 1)."""
+        g = self.gains
+        q_d, dq_d, ddq_d = self._reference(t)
+        e = q_d - q
+        de = dq_d - dq
+        r = g.alpha * e + de                                                # (3.2)
+        a = ddq_d + g.alpha * de
+        v = dq_d + g.alpha * e
+        rb = self.rbounds
+        w_full = self.links.mv_b(q, dq, v, a)                               # (3.4), nominal
+        if self.ff_error_terms:
+            w_hat = w_full
+            known = 0.0
+        else:     # feed forward the desired trajectory only; M alpha de_L etc. left to v_L
+            w_hat = self.links.mv_b(q, dq, dq_d, ddq_d)
+            known = self._ns(w_full - w_hat)
+        rho = (bnd.link_residual(self.links, rb, q, dq, v, a, self.sigma) + known
+               + rb.T_L_bound * self.sqrt_n + rb.rel_K * self._ns(w_full))
+        v_L = self._robust(r, rho, g.eps_L, self.slope_max[0])
+        u_L = 2.0 * self.inv_KT * w_hat + (g.k_L * self.gamma_2 * r + 2.0 * v_L) / self.kTL
+        return _soft_limit(u_L, 2.0 * self.windup_limit), r, rho
+
+    def _acc_hat(self, q, dq, z):
+        """Nominal link acceleration (3.42), z (2, P, n), plus the measured residual
+        ``self._acc_residual`` (zero unless derivative_mode 'corrected')."""
+        tau = self.Kbar[0] * z[0] + self.Kbar[1] * z[1]
+        return self.links.forward_b(q, dq, tau) + self._acc_residual
+
+    def _acc_error(self, q, dq, z, ddq_hat):
+        """Bound on ||ddq - ddq_hat|| (3.42)-(3.43): M^-1 [(K_bar - K_bar_hat) z - T_L
+        - ((M - M_hat) ddq_hat + (V_m - V_m_hat) dq + G - G_hat)], with ||M^-1|| <= 1/m_L."""
+        rb = self.rbounds
+        num = (self._ns(self.dKbar[0] * z[0]) + self._ns(self.dKbar[1] * z[1])
+               + rb.T_L_bound * self.sqrt_n
+               + bnd.link_residual(self.links, rb, q, dq, dq, ddq_hat, self.sigma))
+        return num / rb.m_L
+
+    # --- level 2: u_eta_i(t, q, dq, q_m1, q_m2), P points ------------------------------------------
+    def _u_eta(self, t, q, dq, qm):
+        """u_eta (2, P, n), eta (2, P, n), and extras, at P points; qm (2, P, n)."""
+        P, n = q.shape
+        z = qm - q * self.inv_gamma[:, None, :]                              # (3.5)
+        ddq_hat = self._acc_hat(q, dq, z)
+        h, d = self.FD_STEP_S, self.FD_STEP_DQ
+        # u_L at: centre, +/- h along (1, dq, ddq_hat), (+/- d along each dq_j)
+        m = 3 + 2 * n if self.rho_derivative_error else 3
+        T = np.empty((m, P, 1))
+        Q = np.empty((m, P, n))
+        DQ = np.empty((m, P, n))
+        T[:] = t
+        Q[:] = q
+        DQ[:] = dq
+        T[1] += h
+        T[2] -= h
+        Q[1] += h * dq
+        Q[2] -= h * dq
+        DQ[1] += h * ddq_hat
+        DQ[2] -= h * ddq_hat
+        if self.rho_derivative_error:
+            for j in range(n):
+                DQ[3 + 2 * j, :, j] += d
+                DQ[4 + 2 * j, :, j] -= d
+        uL_all, r_all, rho_all = self._u_L(T.reshape(m * P, 1), Q.reshape(m * P, n),
+                                           DQ.reshape(m * P, n))
+        uL_all = uL_all.reshape(m, P, n)
+        u_L, r = uL_all[0], r_all.reshape(m, P, n)[0]
+        duL = (uL_all[1] - uL_all[2]) / (2.0 * h)
+        if self.rho_derivative_error:      # ||d u_L / d dq||_F ||ddq - ddq_hat||, (P,)
+            jac = np.stack([(uL_all[3 + 2 * j] - uL_all[4 + 2 * j]) / (2.0 * d)
+                            for j in range(n)], axis=-1)
+            acc_err = self._acc_error(q, dq, z, ddq_hat)
+            deriv_err = 0.5 * np.sqrt(np.sum(jac * jac, axis=(-1, -2))) * acc_err
+        else:
+            acc_err = np.zeros(P)
+            deriv_err = 0.0
+        eta = 0.5 * u_L[None] - z                                            # (3.7)
+        rho = deriv_err + self._ns(self.dKbar[:, None, :] * r[None])             # (2, P)
+        v_eta = self._robust(eta, rho, self.eps_eta, self.slope_max[1])
+        u_eta = _soft_limit(0.5 * duL[None] + self.Kbar[:, None, :] * r[None]
+                            + self.k_eta[:, None] * self.gamma_2 * eta + v_eta,
+                            self.windup_rate_limit)                          # (3.15)
+        return u_eta, eta, z, ddq_hat, acc_err, u_L, r, rho, rho_all.reshape(m, P)[0]
+
+    def _reference(self, t):
+        """q_d' = q_d - e_s and its first two derivatives at the P times t (P, 1)."""
+        q_d, dq_d, ddq_d, _ = self.trajectory(t)
+        if self._start is None or self.startup_s <= 0.0:
+            return q_d, dq_d, ddq_d
+        T = self.startup_s
+        tau = t - self._t0
+        if np.all(tau >= T):
+            return q_d, dq_d, ddq_d
+        e0, de0, a0, j0 = self._start
+        c2 = a0 + 10.0 * e0 / T ** 2                # psi(0) = 1, psi'(0) = 0, psi''(0) = -10
+        c3 = j0 + 30.0 * de0 / T ** 2               # third derivative of psi at 0: 0
+        p0 = e0 + tau * (de0 + tau * (0.5 * c2 + tau * c3 / 6.0))
+        p1 = de0 + tau * (c2 + 0.5 * c3 * tau)
+        p2 = c2 + c3 * tau
+        f0, f1, f2 = _cutoff(tau / T)
+        f1 = f1 / T
+        f2 = f2 / (T * T)
+        return (q_d - p0 * f0, dq_d - (p1 * f0 + p0 * f1),
+                ddq_d - (p2 * f0 + 2.0 * p1 * f1 + p0 * f2))
+
+    # --- one sample ----------------------------------------------------------------------------
+    def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
+        n = self.n
+        q = np.asarray(q, float)
+        dq = np.asarray(dq, float)
+        qm = np.stack((np.asarray(q_m1, float), np.asarray(q_m2, float)))   # (2, n)
+        dqm = np.stack((np.asarray(dq_m1, float), np.asarray(dq_m2, float)))
+        z = qm - q * self.inv_gamma
+        if self.corrected:
+            self._acc_residual = 0.0
+            model_acc = self._acc_hat(q[None], dq[None], z[:, None, :])[0]
+            if self._prev is not None and t > self._prev[0]:
+                t1, dq1, acc1 = self._prev
+                measured = (dq - dq1) / (t - t1)          # at (t + t1) / 2
+                self._acc_residual = measured - 0.5 * (model_acc + acc1)
+            self._prev = (t, dq.copy(), model_acc)
+        ddq_hat = self._acc_hat(q[None], dq[None], z[:, None, :])[0]
+        if self._t0 is None:            # first sample: the start-up reference
+            self._t0 = t
+            q_d0, dq_d0, ddq_d0, dddq_d0 = self.trajectory(t)
+            h = self.FD_STEP_S          # model link jerk: d/dt ddq_hat along the state velocity
+            ddq_p, ddq_m = (self._acc_hat((q + sg * h * dq)[None], (dq + sg * h * ddq_hat)[None],
+                                          (z + sg * h * (dqm - dq * self.inv_gamma))[:, None, :])[0]
+                            for sg in (1.0, -1.0))
+            self._start = (q_d0 - q, dq_d0 - dq, ddq_d0 - ddq_hat,
+                           dddq_d0 - (ddq_p - ddq_m) / (2.0 * h))
+        h, d = self.FD_STEP_S, self.FD_STEP_DQ
+        m = 3 + 2 * n if self.rho_derivative_error else 3
+        T = np.full((m, 1), t)
+        Q = np.tile(q, (m, 1))
+        DQ = np.tile(dq, (m, 1))
+        QM = np.tile(qm[:, None, :], (1, m, 1))
+        T[1] += h
+        T[2] -= h
+        Q[1] += h * dq
+        Q[2] -= h * dq
+        DQ[1] += h * ddq_hat
+        DQ[2] -= h * ddq_hat
+        QM[:, 1] += h * dqm
+        QM[:, 2] -= h * dqm
+        if self.rho_derivative_error:
+            for j in range(n):
+                DQ[3 + 2 * j, j] += d
+                DQ[4 + 2 * j, j] -= d
+        u_eta_all, eta_all, _, _, acc_err, uL_all, r_all, rho_eta_all, rho_L_all = \
+            self._u_eta(T, Q, DQ, QM)
+        u_eta, eta = u_eta_all[:, 0], eta_all[:, 0]                          # (2, n)
+        du_eta = (u_eta_all[:, 1] - u_eta_all[:, 2]) / (2.0 * h)
+        if self.rho_derivative_error:
+            jac = np.stack([(u_eta_all[:, 3 + 2 * j] - u_eta_all[:, 4 + 2 * j]) / (2.0 * d)
+                            for j in range(n)], axis=-1)                      # (2, n, n)
+            jac_F = np.sqrt(np.sum(jac * jac, axis=(-1, -2)))                # (2,)
+        else:
+            jac_F = np.zeros(2)
+        a_err = float(acc_err[0])
+        dz = dqm - dq * self.inv_gamma
+        Pi = u_eta - dz                                                      # (3.11)
+        J_over_g = self.J * self.inv_gamma
+        w_hat_pi = (self.J * du_eta + self.B * dqm + self.gamma * self.Kbar * z + eta
+                    + J_over_g * ddq_hat[None])                              # (3.14), nominal
+        rb = self.rbounds
+        rho_pi = (self._ns(self.dJ * du_eta) + np.max(self.J_U, axis=1) * jac_F * a_err
+                  + self._ns(self.dB * dqm) + self._ns(self.gamma * self.dKbar * z)
+                  + rb.T_m_bound * self.sqrt_n + self._ns(self.dJ * self.inv_gamma * ddq_hat)
+                  + np.max(self.J_U * self.inv_gamma, axis=1) * a_err)       # (2,)
+        v_pi = self._robust(Pi, rho_pi, self.eps_pi[:, 0], self.slope_max[2])
+        u_m = w_hat_pi + self.k_pi * self.gamma_2 * Pi + v_pi                 # (3.15)
+        r_L = r_all[0]
+        q_d, dq_d, _, _ = self.trajectory(t)
+        x_norm = math.sqrt(float(r_L @ r_L + np.sum(eta * eta) + np.sum(Pi * Pi)))
+        return LawOutput(q_d, dq_d, q_d - q, dq_d - dq, r_L, uL_all[0], (eta[0], eta[1]),
+                         (u_eta[0], u_eta[1]), (Pi[0], Pi[1]), (u_m[0], u_m[1]),
+                         float(rho_L_all[0]), (float(rho_eta_all[0, 0]),
+                                               float(rho_eta_all[1, 0])),
+                         (float(rho_pi[0]), float(rho_pi[1])), self.gamma_2, x_norm)
+
+
+# =============================================================================================
+# law 'pd_gravity': the baseline a user might pick instead
+# =============================================================================================
+
+class BaselineLaw:
+    """PD plus gravity compensation from the nominal model, split equally between actuators.
+
+    The PD acts on the motor angle referred to the link, theta = (Gamma_1 q_m1 + Gamma_2 q_m2)
+    / 2 (collocated with the torque, so it cannot destabilise the flexible transmission, unlike
+    a PD on the link angle with gains above the spring stiffness), towards theta_d = q_d +
+    K_bar_hat_T^-1 G_hat(q_d) (the motor angle that holds q_d against nominal gravity):
+    tau = G_hat(q) + K_p (theta_d - theta) + K_d (dq_d - dtheta). Actuator i is commanded
+    u_mi = Gamma_i tau / 2, the torque that holds its share tau / 2 through its transmission at
+    rest (K_bar_i z_i = u_mi / Gamma_i from (2.2)). Same :meth:`step` and :class:`LawOutput` as
+    the robust law: e_L, de_L, r_L = alpha e_L + de_L are reported, u_L is the link torque demand
+    tau, and what does not exist here (eta_i, u_eta_i, Pi_i, the rho's, gamma_2, ||x||) is
+    zeros (vectors) and nan (scalars).
+    """
+
+    def __init__(self, nominal, kp, kd, alpha: float, trajectory: Sinusoid):
+        self.nominal = nominal
+        self.links = nominal.links
+        self.kp = np.asarray(kp, float)
+        self.kd = np.asarray(kd, float)
+        self.alpha = alpha
+        self.trajectory = trajectory
+        a1, a2 = nominal.act1, nominal.act2
+        self.g1, self.g2 = a1.gamma, a2.gamma
+        self.inv_KT = 1.0 / (a1.K_bar + a2.K_bar)
+        self.half_gamma = (0.5 * a1.gamma, 0.5 * a2.gamma)
+        self._zero = np.zeros(nominal.n)
+
+    @classmethod
+    def from_params(cls, p: Mapping) -> 'BaselineLaw':
+        arr = lambda name: np.asarray(p[name], dtype=float)  # noqa: E731
+        traj = Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
+        return cls(model_from_params(p), arr('pd_kp'), arr('pd_kd'), p['alpha_per_s'], traj)
+
+    def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
+        q_d, dq_d, _, _ = self.trajectory(t)
+        e_L = q_d - q
+        de_L = dq_d - dq
+        theta = 0.5 * (self.g1 * q_m1 + self.g2 * q_m2)
+        dtheta = 0.5 * (self.g1 * dq_m1 + self.g2 * dq_m2)
+        theta_d = q_d + self.inv_KT * self.links.gravity_torque(q_d)
+        tau = (self.links.gravity_torque(q) + self.kp * (theta_d - theta)
+               + self.kd * (dq_d - dtheta))
+        z, nan = self._zero, math.nan
+        return LawOutput(q_d, dq_d, e_L, de_L, self.alpha * e_L + de_L, tau, (z, z), (z, z),
+                         (z, z), (self.half_gamma[0] * tau, self.half_gamma[1] * tau),
+                         nan, (nan, nan), (nan, nan), nan, nan)
+
+
+def make_law(p: Mapping):
+    """The law object the parameters select: 'law' x 'derivative_mode' (params.CONTROLLER_PARAMS).
+
+    'robust' + 'zero': :class:`RobustLaw` (the paper's Section V shortcut, unchanged);
+    'robust' + 'model': :class:`ModelDerivativeLaw`; 'pd_gravity': :class:`BaselineLaw`.
+    """
+    if p['law'] == 'pd_gravity':
+        return BaselineLaw.from_params(p)
+    if p['derivative_mode'] in ('model', 'corrected'):
+        return ModelDerivativeLaw.from_params(p)
+    return RobustLaw.from_params(p)

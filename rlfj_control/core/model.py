@@ -11,6 +11,10 @@ from typing import Mapping
 import numpy as np
 
 
+def _trig(convention: str):
+    return np.sin if convention == 'sin' else np.cos
+
+
 @dataclass(frozen=True)
 class SingleLink:
     """A revolute link with a point mass at its tip, the paper's Section V arm.
@@ -18,6 +22,10 @@ class SingleLink:
     M(q) = m L^2, V_m = 0, G(q) = m g L sin q ('sin') or m g L cos q ('cos'); one entry per
     joint (the joints of a 'single_link' model are uncoupled). Friction F is neglected, as in
     Section V.
+
+    Linear in the base parameters theta = [m_j L_j^2 (every joint), m_j L_j (every joint)]:
+    M a + V_m v + G = Y(q, dq, v, a) theta (:meth:`regressor_b`), which is how the bounds of
+    Section III-D are built from the parameter box.
     """
 
     mass: np.ndarray
@@ -46,6 +54,145 @@ class SingleLink:
         """Link acceleration solving M(q) ddq = tau - V_m dq - G (2.1)."""
         return (tau - self.gravity_torque(q)) / (self.mass * self.length ** 2)
 
+    # --- batched forms (arrays of shape (P, n): P points at once), used by the law ---------
+    def theta(self) -> np.ndarray:
+        """Base parameters [m L^2 per joint, m L per joint]."""
+        return np.concatenate((self.mass * self.length ** 2, self.mass * self.length))
+
+    def with_params(self, mass, length) -> 'SingleLink':
+        return SingleLink(np.asarray(mass, float), np.asarray(length, float), self.gravity,
+                          self.convention)
+
+    def inertia_b(self, q: np.ndarray) -> np.ndarray:
+        """M(q) at P points: (P, n, n)."""
+        P, n = q.shape
+        out = np.zeros((P, n, n))
+        idx = np.arange(n)
+        out[:, idx, idx] = self.mass * self.length ** 2
+        return out
+
+    def coriolis_b(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """V_m(q, dq) at P points: (P, n, n) (zero)."""
+        P, n = q.shape
+        return np.zeros((P, n, n))
+
+    def gravity_b(self, q: np.ndarray) -> np.ndarray:
+        """G(q) at P points: (P, n)."""
+        return self.mass * self.gravity * self.length * _trig(self.convention)(q)
+
+    def forward_b(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ddq = M^-1 (tau - V_m dq - G) at P points (3.42)."""
+        return (tau - self.gravity_b(q)) / (self.mass * self.length ** 2)
+
+    def mv_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """M(q) a + V_m(q, dq) v + G(q) at P points: (P, n)."""
+        return self.mass * self.length ** 2 * a + self.gravity_b(q)
+
+    def regressor_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray,
+                    a: np.ndarray) -> np.ndarray:
+        """Y with M a + V_m v + G = Y theta at P points: (P, n, 2 n)."""
+        P, n = q.shape
+        Y = np.zeros((P, n, 2 * n))
+        idx = np.arange(n)
+        Y[:, idx, idx] = a
+        Y[:, idx, n + idx] = self.gravity * _trig(self.convention)(q)
+        return Y
+
+
+@dataclass(frozen=True)
+class TwoLink:
+    """A 2-link planar arm in a vertical plane, point masses m_1, m_2 at the link tips.
+
+    M(q) = [[m1 L1^2 + m2 (L1^2 + L2^2 + 2 L1 L2 c2), m2 (L2^2 + L1 L2 c2)],
+            [m2 (L2^2 + L1 L2 c2),                    m2 L2^2]],
+    V_m(q, dq) = m2 L1 L2 s2 [[-dq2, -(dq1 + dq2)], [dq1, 0]] (Christoffel symbols of M, so
+    M_dot - 2 V_m is skew-symmetric, Property 2 (2.6)),
+    G(q) = g [(m1 + m2) L1 f(q1) + m2 L2 f(q1 + q2), m2 L2 f(q1 + q2)] with f = sin (q = 0
+    hanging down) or cos (q = 0 horizontal), the 'gravity_convention'.
+    Base parameters theta = [m1 L1^2, m2 L1^2, m2 L2^2, m2 L1 L2, m1 L1, m2 L1, m2 L2].
+    """
+
+    mass: np.ndarray
+    length: np.ndarray
+    gravity: float
+    convention: str = 'sin'
+
+    n = 2
+
+    def theta(self) -> np.ndarray:
+        (m1, m2), (l1, l2) = self.mass, self.length
+        return np.array([m1 * l1 ** 2, m2 * l1 ** 2, m2 * l2 ** 2, m2 * l1 * l2,
+                         m1 * l1, m2 * l1, m2 * l2])
+
+    def with_params(self, mass, length) -> 'TwoLink':
+        return TwoLink(np.asarray(mass, float), np.asarray(length, float), self.gravity,
+                       self.convention)
+
+    def inertia_b(self, q: np.ndarray) -> np.ndarray:
+        th = self.theta()
+        c2 = np.cos(q[:, 1])
+        out = np.empty((q.shape[0], 2, 2))
+        out[:, 0, 0] = th[0] + th[1] + th[2] + 2.0 * th[3] * c2
+        out[:, 0, 1] = out[:, 1, 0] = th[2] + th[3] * c2
+        out[:, 1, 1] = th[2]
+        return out
+
+    def coriolis_b(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        h = self.theta()[3] * np.sin(q[:, 1])
+        out = np.zeros((q.shape[0], 2, 2))
+        out[:, 0, 0] = -h * dq[:, 1]
+        out[:, 0, 1] = -h * (dq[:, 0] + dq[:, 1])
+        out[:, 1, 0] = h * dq[:, 0]
+        return out
+
+    def gravity_b(self, q: np.ndarray) -> np.ndarray:
+        th, f = self.theta(), _trig(self.convention)
+        f1, f12 = f(q[:, 0]), f(q[:, 0] + q[:, 1])
+        g = self.gravity
+        return np.stack((g * ((th[4] + th[5]) * f1 + th[6] * f12), g * th[6] * f12), axis=1)
+
+    def mv_b(self, q, dq, v, a):
+        M = self.inertia_b(q)
+        V = self.coriolis_b(q, dq)
+        return (np.einsum('pij,pj->pi', M, a) + np.einsum('pij,pj->pi', V, v)
+                + self.gravity_b(q))
+
+    def forward_b(self, q, dq, tau):
+        rhs = tau - np.einsum('pij,pj->pi', self.coriolis_b(q, dq), dq) - self.gravity_b(q)
+        return np.linalg.solve(self.inertia_b(q), rhs[..., None])[..., 0]
+
+    def regressor_b(self, q, dq, v, a):
+        P = q.shape[0]
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        f = _trig(self.convention)
+        g1, g12 = self.gravity * f(q[:, 0]), self.gravity * f(q[:, 0] + q[:, 1])
+        Y = np.zeros((P, 2, 7))
+        Y[:, 0, 0] = Y[:, 0, 1] = a[:, 0]
+        Y[:, 0, 2] = Y[:, 1, 2] = a[:, 0] + a[:, 1]
+        Y[:, 0, 3] = (2 * c2 * a[:, 0] + c2 * a[:, 1]
+                      - s2 * dq[:, 1] * v[:, 0] - s2 * (dq[:, 0] + dq[:, 1]) * v[:, 1])
+        Y[:, 1, 3] = c2 * a[:, 0] + s2 * dq[:, 0] * v[:, 0]
+        Y[:, 0, 4] = Y[:, 0, 5] = g1
+        Y[:, 0, 6] = Y[:, 1, 6] = g12
+        return Y
+
+    # --- single-sample forms, as SingleLink -------------------------------------------------
+    def inertia(self, q):
+        return self.inertia_b(np.asarray(q, float)[None])[0]
+
+    def coriolis(self, q, dq):
+        return self.coriolis_b(np.asarray(q, float)[None], np.asarray(dq, float)[None])[0]
+
+    def gravity_torque(self, q):
+        return self.gravity_b(np.asarray(q, float)[None])[0]
+
+    def forward(self, q, dq, tau):
+        M = self.inertia(q)
+        return np.linalg.solve(M, tau - self.coriolis(q, dq) @ dq - self.gravity_torque(q))
+
+
+LINK_MODELS = {'single_link': SingleLink, 'two_link': TwoLink}
+
 
 @dataclass(frozen=True)
 class Actuator:
@@ -66,7 +213,7 @@ class Actuator:
 class RLFJModel:
     """Links plus two actuators per joint: the dynamics (2.1)-(2.3)."""
 
-    links: SingleLink
+    links: object     # SingleLink or TwoLink
     act1: Actuator
     act2: Actuator
 
@@ -99,8 +246,11 @@ class RLFJModel:
 def model_from_params(p: Mapping) -> RLFJModel:
     """Build the model from a validated parameter set (see params.MODEL_PARAMS)."""
     arr = lambda name: np.asarray(p[name], dtype=float)  # noqa: E731
-    links = SingleLink(arr('link_mass_kg'), arr('link_length_m'), float(p['gravity_mps2']),
-                       p['gravity_convention'])
+    kind = LINK_MODELS[p.get('model', 'single_link')]
+    if kind is TwoLink and len(p['link_mass_kg']) != 2:
+        raise ValueError("model 'two_link' needs exactly two joints")
+    links = kind(arr('link_mass_kg'), arr('link_length_m'), float(p['gravity_mps2']),
+                 p['gravity_convention'])
     acts = [Actuator(arr(f'J{i}_kgm2'), arr(f'B{i}_Nms_per_rad'), arr(f'K{i}_Nm_per_rad'),
                      arr(f'gear_ratio_{i}')) for i in (1, 2)]
     return RLFJModel(links, *acts)

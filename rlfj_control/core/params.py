@@ -161,7 +161,8 @@ MODEL_PARAMS: tuple[ParamSpec, ...] = (
               'Joint names, in the order of every per-joint array.'),
     ParamSpec('model', 'string', 'single_link', '-',
               "Link dynamics: 'single_link' (Section V: M = m L^2, V_m = 0, G = m g L sin q "
-              "or cos q).", choices=('single_link',)),
+              "or cos q); 'two_link' (planar arm, point masses at the link tips, full M(q), "
+              "V_m(q, dq), G(q); exactly two joints).", choices=('single_link', 'two_link')),
     ParamSpec('link_mass_kg', 'double_array', [1.0], 'kg',
               'Link mass M of (5.1) (point mass at the link tip).',
               minimum=0.0, min_exclusive=True, length='joints'),
@@ -217,15 +218,57 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Matched subscribers /joint_states and /motor_states must have (and /clock one '
               'fewer: the controller does not take it) before sample 0 is published: 1 is the '
               'controller; bringup sets 2 (controller and recorder).', minimum=0, maximum=64),
+    ParamSpec('command_timeout_s', 'double', 0.1, 's',
+              "Realtime: when no command has arrived for this long (wall clock), apply zero "
+              "torque until one does (a crashed or hung controller must not leave its last "
+              "torque on the actuators); reported in the log and on /diagnostics. 0: hold the "
+              "last command forever. Lockstep waits for every command and never times out.",
+              minimum=0.0),
 )
 
 # --- Robust controller node (rlfj_control.nodes.controller). ---
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
     ParamSpec('law', 'string', 'robust', '-',
-              "Control law: 'robust', the paper's (3.15)-(3.17).", choices=('robust',)),
+              "Control law: 'robust', the paper's (3.15)-(3.17); 'pd_gravity', the baseline: "
+              "nominal gravity compensation plus PD on the motor angle referred to the link "
+              "towards q_d + K_bar_T^-1 G(q_d), split equally between the actuators.", choices=('robust', 'pd_gravity')),
+    ParamSpec('pd_kp', 'double_array', [400.0], 'N m/rad',
+              "Baseline 'pd_gravity': proportional gain on the motor-angle error.", minimum=0.0, length='joints'),
+    ParamSpec('pd_kd', 'double_array', [40.0], 'N m s/rad',
+              "Baseline 'pd_gravity': derivative gain on the motor-velocity error.", minimum=0.0, length='joints'),
     ParamSpec('derivative_mode', 'string', 'zero', '-',
               "How u_L_dot and u_eta_dot enter (3.10), (3.14): 'zero' is the paper's "
-              "simulation shortcut (Section V).", choices=('zero',)),
+              "simulation shortcut (Section V); 'model' computes them from the measured states "
+              "and the nominal-model link acceleration (3.42), with nominal feedforward at each "
+              "level and the rho's bounding only the residual (docs/design.md); 'corrected' as "
+              "'model' with the model acceleration corrected by the measured residual (backward "
+              "difference of the sampled link velocity).",
+              choices=('zero', 'model', 'corrected')),
+    ParamSpec('startup_s', 'double', 0.0, 's',
+              "'model' mode: start-up time T: the law tracks q_d - e_s(t), e_s matching the "
+              "measured error, its rate and the model error acceleration at the first sample and "
+              "reaching zero (C^4) at T (docs/design.md); 0: q_d from the first sample.",
+              minimum=0.0),
+    ParamSpec('feedforward_error_terms', 'bool', True, '-',
+              "'model' mode: the nominal feedforward of u_L is the whole nominal w_L (3.4), "
+              "M_hat (ddq_d + alpha de_L) + V_m_hat (dq_d + alpha e_L) + G_hat (true), or only "
+              "its desired-trajectory part M_hat ddq_d + V_m_hat dq_d + G_hat (false; the "
+              "alpha terms are then bounded in rho_L).", ),
+    ParamSpec('windup_limit_rad', 'double', 0.0, 'rad',
+              "'model' mode: smooth limit on the windup demand 1/2 u_L (limited virtual "
+              "control); 0: none.", minimum=0.0),
+    ParamSpec('windup_rate_limit_rad_s', 'double', 0.0, 'rad/s',
+              "'model' mode: smooth limit on the windup-rate command u_eta_i (limited virtual "
+              "control); 0: none.", minimum=0.0),
+    ParamSpec('robust_slope_max', 'double_array', [0.0, 0.0, 0.0], 'mixed',
+              "'model' mode: cap on the slope at zero of v_L (N m s/rad), v_eta_i (1/s), v_pi_i "
+              "(N m s/rad): v = y rho^2 / (rho ||y|| + eps + rho^2 / cap); 0: no cap, the "
+              "paper's (3.17).", minimum=0.0, length=3),
+    ParamSpec('rho_derivative_error', 'bool', False, '-',
+              "'model' mode: include in rho_eta_i, rho_pi_i the bound of the derivative error "
+              "dU/d(dq) (ddq - ddq_hat) (rigorous for the analysis; over the +/-50 % box it "
+              "makes rho_pi ~ 1e7 and no sampled robust term can realise it, docs/design.md).",
+              ),
     ParamSpec('rate_hz', 'double', 1000.0, 'Hz',
               'Rate the controller is sampled at (one command per state).',
               minimum=0.0, min_exclusive=True),
@@ -261,6 +304,12 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Desired trajectory (5.2): frequency w.', minimum=0.0, length='joints'),
     ParamSpec('qd_offset_rad', 'double_array', [PI_2], 'rad',
               'Desired trajectory (5.2): offset c.', length='joints'),
+    ParamSpec('watchdog_s', 'double', 0.1, 's',
+              'Without a valid state sample for this long (wall clock), publish one zero-torque '
+              'command (stamped with the last answered sample) and report it in the log and on '
+              '/diagnostics; control resumes with the next valid sample. After a trip any stamp '
+              'starts a new time base (a restarted plant or driver).',
+              minimum=0.0, min_exclusive=True),
 )
 
 # --- Fault injector node (rlfj_control.nodes.fault_injector). ---
@@ -278,7 +327,7 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
               "Bag folder to create (must not exist); '' makes bags/rlfj_<UTC time>."),
     ParamSpec('topics', 'string_array',
               ['/joint_states', '/motor_states', '/motor_commands', '/controller_state',
-               '/fault_requests', '/fault_events', '/clock'], '-',
+               '/fault_requests', '/fault_events', '/clock', '/diagnostics'], '-',
               'Topics to record; each must be of a type the recorder knows.'),
 )
 

@@ -9,7 +9,9 @@ from typing import Any, Callable, Sequence
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -63,6 +65,49 @@ def _plain(value: Any) -> Any:
     return value
 
 
+_TYPE_WORDS = {'double': 'a floating-point number (write 110.0, not 110)',
+               'integer': 'an integer', 'bool': 'true or false', 'string': 'a string',
+               'double_array': 'a list of floating-point numbers (write [5.0, 5.0])',
+               'string_array': 'a list of strings'}
+
+
+def _declare_problem(spec: ParamSpec, exc: Exception) -> str:
+    """rclpy's refusal of a given value (wrong type, outside the descriptor's range) as one
+    line naming the parameter and its rule."""
+    if isinstance(exc, InvalidParameterTypeException):
+        return (f"parameter '{spec.name}': expected {_TYPE_WORDS[spec.kind]}, "
+                f'the rule is: {spec.rule()}')
+    value = getattr(exc, 'args', [''])[0]
+    return f"parameter '{spec.name}' breaks the rule: {spec.rule()} ({value})"
+
+
+def params_file_problem(args: Sequence[str] | None) -> str:
+    """Why a --params-file named in ``args`` (sys.argv when None) cannot be used, or ''.
+
+    rcl parses these files in rclpy.init and fails with a multi-line traceback; checking them
+    first gives a one-line message naming the file and the line.
+    """
+    import yaml
+
+    argv = list(sys.argv if args is None else args)
+    for flag, path in zip(argv, argv[1:]):
+        if flag != '--params-file':
+            continue
+        try:
+            with open(path, encoding='utf-8') as f:
+                data = yaml.safe_load(f)
+        except OSError as exc:
+            return f'cannot read parameters file {path}: {exc.strerror}'
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, 'problem_mark', None)
+            where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+            what = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+            return f'parameters file {path} is not valid YAML{where}: {what}'
+        if not isinstance(data, dict):
+            return f'parameters file {path}: expected a mapping of node names to parameters'
+    return ''
+
+
 def declare_parameters(node: Node, specs: Sequence[ParamSpec],
                        on_change: Callable[[dict], None] | None = None) -> dict[str, Any]:
     """Declare every spec on ``node`` and return the validated values.
@@ -73,7 +118,10 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     reason. Without it, parameters are read-only after start-up.
     """
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        try:
+            node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise ParameterError(_declare_problem(spec, exc)) from None
     values = validate(specs, {s.name: _plain(node.get_parameter(s.name).value) for s in specs})
 
     def on_set(params) -> SetParametersResult:
@@ -101,12 +149,22 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
     ``drain_counter()`` (the recorder, the controller) keeps taking the messages already on
     their way until none has come for DRAIN_QUIET_S, every publisher waits until its readers
     have acknowledged what it sent, and ``close()`` runs before the node is destroyed.
-    A ParameterError at start-up is printed as one line and exits with status 2.
+    A ParameterError at start-up (a malformed params file included) is printed as one line
+    and exits with status 2.
     """
+    problem = params_file_problem(args)
+    if problem:
+        print(f'[ERROR] bad parameter: {problem}', file=sys.stderr)
+        return 2
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:         # e.g. a params file rcl's own parser refuses
+        text = ' '.join(str(exc).split())
+        print(f'[ERROR] bad parameter: {text}', file=sys.stderr)
+        return 2
     stop = []
     previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
     try:
@@ -150,3 +208,33 @@ def _drain(executor: SingleThreadedExecutor, node: Node) -> None:
         executor.spin_once(timeout_sec=0.05)
         if node.drain_counter() != count:
             count, quiet_since = node.drain_counter(), time.monotonic()
+
+
+# --- /diagnostics ---------------------------------------------------------------------------
+DIAGNOSTICS = '/diagnostics'
+DIAGNOSTICS_PERIOD_S = 1.0      # every node that reports publishes once a second
+RECENT_S = 5.0                  # rejections this recent keep a status at WARN
+OK, WARN, ERROR = 0, 1, 2       # diagnostic_msgs/DiagnosticStatus levels (bytes on the wire)
+
+
+def diagnostic_status(name: str, level: int, message: str, values: dict[str, Any]):
+    """A diagnostic_msgs/DiagnosticStatus; values become key/value strings."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    def text(v: Any) -> str:
+        if isinstance(v, float):
+            return f'{v:.6g}'
+        return str(v).lower() if isinstance(v, bool) else str(v)
+
+    return DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                            hardware_id='rlfj',
+                            values=[KeyValue(key=k, value=text(v)) for k, v in values.items()])
+
+
+def diagnostic_array(node: Node, statuses: Sequence) -> Any:
+    """A diagnostic_msgs/DiagnosticArray of ``statuses`` stamped with the node's clock now."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    msg = DiagnosticArray(status=list(statuses))
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg

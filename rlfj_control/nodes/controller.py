@@ -5,20 +5,36 @@ samples with the same stamp have arrived, runs one step of the law and publishes
 /motor_commands (u_m1, u_m2 per joint, stamped with the sample's stamp) and
 /controller_state (e_L, r_L, eta_i, Pi_i, u_L, the rho's, ||x||). Parameters: README,
 "Parameters"; a valid run-time change takes effect at the next sample, never inside one.
+
+Supervision (logic in rlfj_control.core.supervision): a state message with a non-finite value,
+an array of the wrong length, unknown names, or a stamp that is stale (older than the last
+answered sample) or goes backwards on its topic is rejected, counted per reason and logged
+(throttled). Without a valid sample for ``watchdog_s`` (wall clock) the node publishes one
+zero-torque command stamped with the last answered sample (a realtime plant or a driver that
+holds the latest command applies it; a lockstep plant has already moved past that stamp), unless
+no publisher of /joint_states is left (the plant ended its run: nothing to command); control
+resumes with the next valid sample, and after a trip a stamp older than before starts a new
+time base (a restarted plant). /diagnostics (1 Hz) carries the counts and the state: ERROR while
+the watchdog holds zero torque, WARN while rejections are recent or before the first sample.
 """
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 import numpy as np
 from rclpy.node import Node
 
-from rlfj_control.core.law import LawOutput, RobustLaw
+from rlfj_control.core.law import LawOutput, make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS
+from rlfj_control.core.supervision import REASONS, Rejections, StampGate, Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import STREAM_QOS, declare_parameters, spin_node
+from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR, OK, RECENT_S,
+                                       STREAM_QOS, WARN, declare_parameters, diagnostic_array,
+                                       diagnostic_status, spin_node)
+from diagnostic_msgs.msg import DiagnosticArray
 from rlfj_msgs.msg import ControllerState, MotorCommand
 
 MAX_UNPAIRED = 100   # samples kept while waiting for the other half of a snapshot
@@ -30,8 +46,16 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__('controller')
         self._new_params: dict[str, Any] | None = None
+        self.watchdog: Watchdog | None = None
         self.configure(declare_parameters(self, CONTROLLER_PARAMS, on_change=self.stage))
-        self.rejected = 0
+        self.gate = StampGate()
+        self.rejections = Rejections()
+        self.zero_commands = 0
+        self.new_time_bases = 0
+        self.source_gone = False
+        self._plant_nodes: set = set()
+        self._rebase = False
+        self._lag = [0.0, 0.0, 0]          # input lag over the diagnostics period: max, sum, n
         self.samples = 0
         self.received = 0
         self.non_finite = 0
@@ -40,8 +64,13 @@ class ControllerNode(Node):
         self._last: tuple[int, MotorCommand, ControllerState] | None = None
         self.pub_cmd = self.create_publisher(MotorCommand, wire.MOTOR_COMMANDS, STREAM_QOS)
         self.pub_state = self.create_publisher(ControllerState, wire.CONTROLLER_STATE, STREAM_QOS)
-        self.create_subscription(wire.JointState, wire.JOINT_STATES, self.on_links, STREAM_QOS)
-        self.create_subscription(wire.JointState, wire.MOTOR_STATES, self.on_motors, STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.create_subscription(wire.JointState, wire.JOINT_STATES,
+                                 lambda msg, info: self.on_links(msg, info), STREAM_QOS)
+        self.create_subscription(wire.JointState, wire.MOTOR_STATES,
+                                 lambda msg, info: self.on_motors(msg, info), STREAM_QOS)
+        self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s, self.check_watchdog)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         p = self.params
         self.get_logger().info(
             f"law {p['law']} ({p['derivative_mode']} derivatives), joints {self.joints}, "
@@ -51,39 +80,86 @@ class ControllerNode(Node):
         self.params = p
         self.joints = list(p['joints'])
         self.motors = wire.motor_names(self.joints)
-        self.law = RobustLaw.from_params(p)
+        self.law = make_law(p)
+        if self.watchdog is None:
+            self.watchdog = Watchdog(p['watchdog_s'])
+        elif self.watchdog.timeout_s != p['watchdog_s']:
+            self.watchdog.timeout_s = p['watchdog_s']
+            self.watchdog.poll_period_s = p['watchdog_s'] / 4.0
+            self._watchdog_timer.cancel()
+            self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s,
+                                                     self.check_watchdog)
 
     def stage(self, p: dict[str, Any]) -> None:
         """A validated run-time change: applied before the next sample."""
         self._new_params = p
 
     # --- input ---------------------------------------------------------------------------
-    def _reject(self, exc: Exception) -> None:
-        self.rejected += 1
-        self.get_logger().warn(f'rejected: {exc} ({self.rejected} so far)',
+    @property
+    def rejected(self) -> int:
+        """State messages rejected so far, every reason."""
+        return self.rejections.total
+
+    def _reject(self, exc: wire.MessageRejected) -> None:
+        total = self.rejections.add(exc.reason, time.monotonic())
+        self.get_logger().warn(f'rejected ({exc.reason}): {exc} ({total} so far)',
                                throttle_duration_sec=1.0)
 
-    def on_links(self, msg: wire.JointState) -> None:
+    def _check_stamp(self, topic: str, ns: int) -> None:
+        """Raise MessageRejected for a stale or backwards stamp; after a watchdog trip such a
+        stamp starts a new time base instead (the source restarted its clock)."""
+        reason = self.gate.check(topic, ns)
+        if reason is None:
+            return
+        if self.watchdog.tripped:
+            self.gate.reset()
+            self._links.clear()
+            self._motors.clear()
+            self._last = None
+            self._rebase = True
+            return
+        last = self.gate.answered if reason == 'stale' else self.gate.newest[topic]
+        what = 'the last answered sample' if reason == 'stale' else f'the newest on {topic}'
+        raise wire.MessageRejected(f'{topic}: stamp {wire.seconds_text(ns)} is older than '
+                                   f'{what} ({wire.seconds_text(last)})', reason)
+
+    def _note_lag(self, info) -> None:
+        """Wall-clock time from publication to processing: grows when a queue grows."""
+        if info is None:
+            return
+        lag = (time.time_ns() - info['source_timestamp']) * 1e-9
+        self._lag[0] = max(self._lag[0], lag)
+        self._lag[1] += lag
+        self._lag[2] += 1
+
+    def on_links(self, msg: wire.JointState, info=None) -> None:
         n = len(self.joints)
+        ns = stamp_ns(msg.header.stamp)
         try:
             order = wire.order_of(msg.name, self.joints, wire.JOINT_STATES)
             q = wire.field_array(msg.position, order, n, wire.JOINT_STATES, 'position')
             dq = wire.field_array(msg.velocity, order, n, wire.JOINT_STATES, 'velocity')
+            self._check_stamp(wire.JOINT_STATES, ns)
         except wire.MessageRejected as exc:
             return self._reject(exc)
-        self._arrived(self._links, stamp_ns(msg.header.stamp), (q, dq))
+        self._note_lag(info)
+        self.gate.accept(wire.JOINT_STATES, ns)
+        self._arrived(self._links, ns, (q, dq))
 
-    def on_motors(self, msg: wire.JointState) -> None:
+    def on_motors(self, msg: wire.JointState, info=None) -> None:
         n = len(self.motors)
+        ns = stamp_ns(msg.header.stamp)
         try:
             order = wire.order_of(msg.name, self.motors, wire.MOTOR_STATES)
             qm = wire.field_array(msg.position, order, n, wire.MOTOR_STATES, 'position')
             dqm = wire.field_array(msg.velocity, order, n, wire.MOTOR_STATES, 'velocity')
+            self._check_stamp(wire.MOTOR_STATES, ns)
         except wire.MessageRejected as exc:
             return self._reject(exc)
+        self._note_lag(info)
+        self.gate.accept(wire.MOTOR_STATES, ns)
         half = n // 2
-        self._arrived(self._motors, stamp_ns(msg.header.stamp),
-                      (qm[:half], dqm[:half], qm[half:], dqm[half:]))
+        self._arrived(self._motors, ns, (qm[:half], dqm[:half], qm[half:], dqm[half:]))
 
     def drain_counter(self) -> int:
         """State messages received: after Ctrl-C the node answers what is still queued."""
@@ -110,7 +186,14 @@ class ControllerNode(Node):
         if self._new_params is not None:
             self.configure(self._new_params)
             self._new_params = None
+            self._rebase = False
             self.get_logger().info('new parameters in effect')
+        if self._rebase:                  # a new time base: the law starts afresh
+            self.configure(self.params)
+            self._rebase = False
+            self.new_time_bases += 1
+            self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
+                                   'after the watchdog tripped (a restarted plant?)')
         q, dq = links
         out = self.law.step(from_ns(ns), q, dq, *motors)
         if not all(np.all(np.isfinite(u)) for u in out.u_m):
@@ -128,11 +211,108 @@ class ControllerNode(Node):
         self.pub_state.publish(state)
         self._last = (ns, cmd, state)
         self.samples += 1
+        self.gate.answer(ns)
+        now = time.monotonic()
+        silent = self.watchdog.silent_for(now)
+        first = not self.watchdog.armed
+        if self.watchdog.feed(now):
+            self.get_logger().warn(f'valid states again at {wire.seconds_text(ns)} after '
+                                   f'{silent:.3f} s: control resumed')
+            first = True
+        if first:
+            self.note_source()
+        self.source_gone = False
+
+    # --- watchdog and diagnostics -------------------------------------------------------------
+    def check_watchdog(self) -> None:
+        """Timer: trip after watchdog_s without a valid sample; command zero torque once."""
+        now = time.monotonic()
+        if not self.watchdog.poll(now):
+            return
+        silent = self.watchdog.silent_for(now)
+        if self.source_ended():
+            self.source_gone = True
+            self.get_logger().warn(f'no valid state for {silent:.3f} s: the node that published '
+                                   f'them takes no more commands (the run ended): nothing to '
+                                   'command')
+            return
+        cmd = MotorCommand()
+        set_stamp(cmd.header.stamp, self._last[0])
+        cmd.joint_names = self.joints
+        cmd.u_m1 = cmd.u_m2 = [0.0] * len(self.joints)
+        self.pub_cmd.publish(cmd)
+        self.zero_commands += 1
+        self.get_logger().error(
+            f'watchdog: no valid state for {silent:.3f} s (watchdog_s '
+            f'{self.watchdog.timeout_s:g}): commanding zero torque (stamp '
+            f'{wire.seconds_text(self._last[0])})')
+
+    def _graph_nodes(self) -> tuple[set, set]:
+        """Nodes publishing /joint_states, nodes subscribing /motor_commands."""
+        def nodes(infos):
+            return {(i.node_namespace, i.node_name) for i in infos}
+        return (nodes(self.get_publishers_info_by_topic(wire.JOINT_STATES)),
+                nodes(self.get_subscriptions_info_by_topic(wire.MOTOR_COMMANDS)))
+
+    def note_source(self) -> None:
+        """Remember the nodes that publish our states and take our commands (a plant)."""
+        sources, sinks = self._graph_nodes()
+        if sources & sinks:         # kept when it empties: that is what source_ended looks for
+            self._plant_nodes = sources & sinks
+
+    def source_ended(self) -> bool:
+        """True when the node(s) that both published our states and took our commands no
+        longer take commands: the plant ended its run (a crashed process leaves its endpoints
+        in the graph until its DDS lease expires, so a crash is not mistaken for an end)."""
+        if not self._plant_nodes:
+            return False
+        _, sinks = self._graph_nodes()
+        return not (self._plant_nodes & sinks)
+
+    def diagnostics(self, now: float):
+        """The node's DiagnosticStatus: level, message and the counters."""
+        wd = self.watchdog
+        if wd.tripped and self.source_gone:
+            level, message = WARN, f'no state source: no publisher of {wire.JOINT_STATES}'
+        elif wd.tripped:
+            level, message = ERROR, (f'watchdog: no valid state for {wd.silent_for(now):.1f} s, '
+                                     'zero torque commanded')
+        elif not wd.armed:
+            level, message = WARN, 'waiting for the first state sample'
+        elif self.rejections.recent(now, RECENT_S):
+            level, message = WARN, f'rejecting state messages ({self.rejected} so far)'
+        else:
+            level, message = OK, 'controlling'
+        lag_max, lag_sum, lag_n = self._lag
+        self._lag = [0.0, 0.0, 0]
+        values = {
+            'answered': self.samples, 'received': self.received,
+            'last_answered_stamp_s': -1.0 if self.gate.answered is None
+            else self.gate.answered * 1e-9,
+            'rejected': self.rejected,
+            **{f'rejected_{r}': self.rejections.counts.get(r, 0) for r in REASONS},
+            'watchdog_s': wd.timeout_s, 'watchdog_tripped': wd.tripped,
+            'watchdog_trips': wd.trips, 'zero_commands': self.zero_commands,
+            'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
+            'pending_halves': len(self._links) + len(self._motors),
+            'input_lag_max_ms': lag_max * 1e3,
+            'input_lag_mean_ms': lag_sum / lag_n * 1e3 if lag_n else 0.0,
+        }
+        return diagnostic_status('controller', level, message, values)
+
+    def publish_diagnostics(self) -> None:
+        if self.watchdog.armed and not self.watchdog.tripped:
+            self.note_source()
+        self.pub_diag.publish(diagnostic_array(self, [self.diagnostics(time.monotonic())]))
 
     def close(self) -> None:
         """Called by spin_node at exit: the counts a user (and the tests) compare with the bag."""
+        reasons = ', '.join(f'{r} {c}' for r, c in self.rejections.counts.items() if c)
         self.get_logger().info(f'answered {self.samples} sample(s); rejected {self.rejected} '
-                               f'message(s); {self.non_finite} non-finite command(s) replaced')
+                               f'message(s){f" ({reasons})" if reasons else ""}; '
+                               f'{self.non_finite} non-finite command(s) replaced; watchdog '
+                               f'tripped {self.watchdog.trips} time(s), {self.zero_commands} '
+                               'zero command(s)')
 
     def state_message(self, header, out: LawOutput) -> ControllerState:
         s = ControllerState()

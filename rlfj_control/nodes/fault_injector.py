@@ -48,6 +48,23 @@ def request_problem(joint: str, actuator: int, joints) -> str:
     return ''
 
 
+def both_failed_notes(fail: bool, key: tuple[str, int], failed: set, requested: dict) -> list[str]:
+    """What a fail/restore request of ``key`` = (joint, actuator) means, given the actuators
+    announced failed (``failed``) and the latest request of each (``requested``)."""
+    joint, actuator = key
+    down = key in failed or requested.get(key, False)
+    notes = []
+    if fail and down:
+        notes.append('it is already failed or requested to fail: no change')
+    if not fail and key not in failed:
+        notes.append('it is not failed')
+    other = (joint, 3 - actuator)
+    if fail and (other in failed or requested.get(other, False)):
+        notes.append(f'actuator {other[1]} is failed too: BOTH actuators of {joint} failed, '
+                     'the joint will have no torque')
+    return notes
+
+
 class FaultInjectorNode(Node):
     """See the module docstring."""
 
@@ -58,6 +75,7 @@ class FaultInjectorNode(Node):
         schedule = [parse_schedule_entry(e, self.joints) for e in p['schedule'].split(';')
                     if e.strip()]
         self.failed: set[tuple[str, int]] = set()      # as announced on /fault_events
+        self.requested: dict[tuple[str, int], bool] = {}   # the latest request: fail?
         self.pub = self.create_publisher(FaultEvent, wire.FAULT_REQUESTS, EVENT_QOS)
         self.create_subscription(FaultEvent, wire.FAULT_EVENTS, self.on_event, EVENT_QOS)
         self.create_service(ActuatorFault, '/fail_actuator',
@@ -75,6 +93,7 @@ class FaultInjectorNode(Node):
         msg.joint, msg.actuator, msg.source = joint, actuator, source
         msg.kind = FaultEvent.FAILED if fail else FaultEvent.RESTORED
         self.pub.publish(msg)
+        self.requested[(joint, actuator)] = fail
         when = f't = {at:.3f} s' if at > 0 else 'the next sample'
         self.get_logger().info(f"{'fail' if fail else 'restore'} {joint} actuator {actuator} "
                                f'requested for {when} ({source})')
@@ -85,16 +104,12 @@ class FaultInjectorNode(Node):
             res.success, res.message = False, problem
             self.get_logger().warn(f"refused {'fail' if fail else 'restore'}: {problem}")
             return res
-        self.request(fail, req.joint, req.actuator, req.at_time_s, 'service')
         key = (req.joint, req.actuator)
-        notes = []
-        if fail and key in self.failed:
-            notes.append('it is already failed')
-        if not fail and key not in self.failed:
-            notes.append('it is not failed')
-        other = (req.joint, 3 - req.actuator)
-        if fail and other in self.failed:
-            notes.append(f'actuator {other[1]} is failed too: joint {req.joint} will have no torque')
+        notes = both_failed_notes(fail, key, self.failed, self.requested)
+        self.request(fail, req.joint, req.actuator, req.at_time_s, 'service')
+        if any('BOTH' in n for n in notes):
+            self.get_logger().error(f'{req.joint}: both actuators failed or requested to fail: '
+                                    'the joint will have no torque')
         res.success = True
         res.message = (f"{'failure' if fail else 'restore'} of {req.joint} actuator "
                        f'{req.actuator} requested' + (f" ({'; '.join(notes)})" if notes else ''))

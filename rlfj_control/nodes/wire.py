@@ -37,7 +37,14 @@ def joint_state(ns: int, names: Sequence[str], position, velocity, effort) -> Jo
 
 
 class MessageRejected(ValueError):
-    """A received message is unusable; the text names the topic and what was wrong."""
+    """A received message is unusable; the text names the topic and what was wrong.
+
+    ``reason`` is one of 'names', 'length', 'non_finite' (the counters on /diagnostics).
+    """
+
+    def __init__(self, text: str, reason: str = 'invalid') -> None:
+        super().__init__(text)
+        self.reason = reason
 
 
 def order_of(names: Sequence[str], expected: Sequence[str], topic: str) -> list[int] | None:
@@ -46,7 +53,8 @@ def order_of(names: Sequence[str], expected: Sequence[str], topic: str) -> list[
     if names == list(expected):
         return None
     if sorted(names) != sorted(expected) or len(set(names)) != len(names):
-        raise MessageRejected(f'{topic}: names {names} do not match the configured {list(expected)}')
+        raise MessageRejected(f'{topic}: names {names} do not match the configured '
+                              f'{list(expected)}', 'names')
     return [names.index(e) for e in expected]
 
 
@@ -54,9 +62,9 @@ def field_array(values, order: list[int] | None, size: int, topic: str, field: s
     """One float field of a message as an array in the expected order; finite, right length."""
     a = np.asarray(values, dtype=float)
     if a.shape != (size,):
-        raise MessageRejected(f'{topic}: {field} has {a.size} entries, expected {size}')
+        raise MessageRejected(f'{topic}: {field} has {a.size} entries, expected {size}', 'length')
     if not np.all(np.isfinite(a)):
-        raise MessageRejected(f'{topic}: {field} has a non-finite value')
+        raise MessageRejected(f'{topic}: {field} has a non-finite value', 'non_finite')
     return a if order is None else a[order]
 
 

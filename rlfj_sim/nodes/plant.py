@@ -8,7 +8,12 @@ requested on /fault_requests and announces each on /fault_events when it takes e
 Timing (parameter ``mode``):
 - lockstep: sample k + 1 is computed only when the command stamped with sample k has arrived,
   so the run is the same whatever the machine load;
-- realtime: a wall-clock timer at 1/dt_s steps the plant with the latest command received.
+- realtime: a wall-clock timer at 1/dt_s steps the plant with the latest command received;
+  when none has arrived for ``command_timeout_s`` (wall clock) it applies zero torque until one
+  does (a crashed controller must not leave its last torque on), and says so in the log.
+
+/diagnostics (1 Hz): 'plant' (timing, commands, the command timeout) and 'plant: actuators'
+(the failed actuators of every joint; ERROR when both actuators of a joint are failed).
 """
 from __future__ import annotations
 
@@ -19,10 +24,15 @@ import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from diagnostic_msgs.msg import DiagnosticArray
+
 from rlfj_control.core.params import PLANT_PARAMS
+from rlfj_control.core.supervision import Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns, to_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import EVENT_QOS, STREAM_QOS, declare_parameters, spin_node
+from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR, EVENT_QOS, OK,
+                                       RECENT_S, STREAM_QOS, WARN, declare_parameters,
+                                       diagnostic_array, diagnostic_status, spin_node)
 from rlfj_msgs.msg import FaultEvent, MotorCommand
 
 from ..plant import FaultAction, Plant
@@ -52,6 +62,11 @@ class PlantNode(Node):
         self._started = False
         self._ready_since = None
         self._published_at = 0.0
+        timeout = p['command_timeout_s']
+        self.command_watchdog = Watchdog(timeout) if timeout > 0 and not self.lockstep else None
+        self._rejected_at: float | None = None
+        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
 
         self.pub_links = self.create_publisher(wire.JointState, wire.JOINT_STATES, STREAM_QOS)
         self.pub_motors = self.create_publisher(wire.JointState, wire.MOTOR_STATES, STREAM_QOS)
@@ -95,6 +110,8 @@ class PlantNode(Node):
         if self.lockstep:
             self.create_timer(RESEND_AFTER_S / 4, self.resend_if_stuck)
         else:
+            if self.command_watchdog is not None:
+                self.command_watchdog.feed(time.monotonic())
             self.create_timer(self.plant.dt, self.realtime_tick)
 
     # --- one sample ---------------------------------------------------------------------------
@@ -129,9 +146,17 @@ class PlantNode(Node):
                                    f'({self.rejected} command(s) rejected, '
                                    f'{self.missed} period(s) missed)')
             self.done = True
+            self.end_command_stream()
             return
         self.plant.step(u1, u2)
         self.publish_sample()
+
+    def end_command_stream(self) -> None:
+        """At the end of the run: stop taking commands (the subscription goes at once; the
+        state publishers stay until every reader has acknowledged the last sample). The
+        controller sees that the node which published its states takes no more commands: the
+        run ended, and its watchdog has nothing to command."""
+        self.destroy_subscription(self.sub_commands)
 
     def on_command(self, msg: MotorCommand) -> None:
         if not self._started or self.done:
@@ -143,6 +168,7 @@ class PlantNode(Node):
             u2 = wire.field_array(msg.u_m2, order, n, wire.MOTOR_COMMANDS, 'u_m2')
         except wire.MessageRejected as exc:
             self.rejected += 1
+            self._rejected_at = time.monotonic()
             self.get_logger().warn(f'rejected: {exc} ({self.rejected} so far)',
                                    throttle_duration_sec=1.0)
             return
@@ -153,10 +179,27 @@ class PlantNode(Node):
         else:
             self._u = (u1, u2)
             self._answered = self._answered or answers_current
+            wd = self.command_watchdog
+            if wd is not None:
+                now = time.monotonic()
+                silent = wd.silent_for(now)
+                if wd.feed(now):
+                    self.get_logger().warn(f'commands again at t = {self.plant.t:.3f} s after '
+                                           f'{silent:.3f} s without: torque resumed')
+
+    def check_command_timeout(self) -> None:
+        """Realtime: zero torque once no command came for command_timeout_s."""
+        wd = self.command_watchdog
+        if wd is not None and wd.poll(time.monotonic()):
+            self._u = (np.zeros(self.plant.n), np.zeros(self.plant.n))
+            self.get_logger().error(
+                f'no command for {wd.silent_for(time.monotonic()):.3f} s (command_timeout_s '
+                f'{wd.timeout_s:g}) at t = {self.plant.t:.3f} s: applying zero torque')
 
     def realtime_tick(self) -> None:
         if self.done:
             return
+        self.check_command_timeout()
         if not self._answered:
             self.missed += 1
         self._answered = False
@@ -169,6 +212,48 @@ class PlantNode(Node):
                 f'no command for t = {self.plant.t:.3f} s in {RESEND_AFTER_S} s: publishing '
                 'the sample again', throttle_duration_sec=10.0)
             self.publish_state()
+
+    # --- diagnostics ----------------------------------------------------------------------------
+    def actuator_report(self) -> tuple[int, str, dict[str, str]]:
+        """Level, message and per-joint text of the failed actuators."""
+        failed = self.plant.failed
+        per_joint, level, words = {}, OK, []
+        for j, joint in enumerate(self.joints):
+            down = [i + 1 for i in (0, 1) if failed[i, j]]
+            if len(down) == 2:
+                per_joint[joint] = 'BOTH actuators failed: no torque on the joint'
+                level = ERROR
+                words.append(f'{joint}: both actuators failed')
+            elif down:
+                per_joint[joint] = f'actuator {down[0]} failed'
+                level = max(level, WARN)
+                words.append(f'{joint}: actuator {down[0]} failed')
+            else:
+                per_joint[joint] = 'ok'
+        return level, '; '.join(words) or 'every actuator ok', per_joint
+
+    def diagnostics(self, now: float) -> list:
+        wd = self.command_watchdog
+        timed_out = wd is not None and wd.tripped
+        recent = self._rejected_at is not None and now - self._rejected_at <= RECENT_S
+        if timed_out:
+            level, message = WARN, 'no command: zero torque applied'
+        elif recent:
+            level, message = WARN, f'rejecting commands ({self.rejected} so far)'
+        elif self.done:
+            level, message = OK, 'run complete'
+        else:
+            level, message = OK, 'running' if self._started else 'waiting for subscribers'
+        timing = diagnostic_status('plant', level, message, {
+            'mode': self.params['mode'], 't_s': self.plant.t, 'steps': self.plant.k,
+            'missed_periods': self.missed, 'rejected_commands': self.rejected,
+            'command_timeout_s': self.params['command_timeout_s'],
+            'command_timed_out': timed_out, 'command_timeouts': 0 if wd is None else wd.trips})
+        level, message, per_joint = self.actuator_report()
+        return [timing, diagnostic_status('plant: actuators', level, message, per_joint)]
+
+    def publish_diagnostics(self) -> None:
+        self.pub_diag.publish(diagnostic_array(self, self.diagnostics(time.monotonic())))
 
     # --- faults -------------------------------------------------------------------------------
     def on_fault_request(self, msg: FaultEvent) -> None:

@@ -1,0 +1,268 @@
+"""Every acceptance figure of issue 3, offline, with pass/fail: ``python -m rlfj_sim.check_issue3``.
+
+Sections (each can be chosen with ``--only``):
+
+* ``nominal``: the paper's setting (plant at the nominal values (5.1), controller knowing only
+  the +/-50 % bounds, (5.2)-(5.3), +/-50 N m limit) with ``--config`` (config/tuned.yaml), both
+  actuators and actuator 2 failing at t = 3 s (the controller is not told).
+* ``robust``: the same config (or ``--robust-config``) on 20 seeded random plants (every
+  uncertain parameter independently within +/-50 % of nominal) plus every corner of the box,
+  both scenarios, over the 2 cores (multiprocessing); the worst plant named.
+* ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
+* ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
+
+Takes minutes (hundreds of 10 s runs at 1 kHz); not part of the default test suite.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from rlfj_control.core.config import node_params
+from rlfj_control.core.model import model_from_params
+from rlfj_sim.offline import Trace, parse_fault, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+UNCERTAIN = ('link_mass_kg', 'link_length_m', 'J1_kgm2', 'J2_kgm2', 'B1_Nms_per_rad',
+             'B2_Nms_per_rad', 'K1_Nm_per_rad', 'K2_Nm_per_rad')
+FAULT = 'joint1:2@3.0'
+DIVERGED = 1.0      # |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the
+                    # +/-50 N m limit keeps a run that lost tracking finite)
+
+
+# --- figures of one run -------------------------------------------------------------------------
+def _win(t, a, b):
+    return (t >= a - 1e-9) & (t <= b + 1e-9)
+
+
+def run_figures(trace: Trace, limit, model) -> dict[str, float]:
+    """max |e_L| windows, RMS u_m1 over [4, 10], RMS tau_i over [1, 3], total variation of
+    each u_m over [1, 10] per second, last time at the torque limit. Torques are the applied
+    ones (the command clipped to the limit, zero while an actuator is failed): the command of a
+    failed actuator, which the controller is not told about, drives nothing."""
+    t = trace.t
+    e = np.abs(trace.e_L)
+    finite = np.all(np.isfinite(trace.x)) and np.all(np.isfinite(trace.command))
+    n = len(trace.joints)
+    q = trace.x[:, :n]
+    z1 = trace.x[:, 2 * n:3 * n] - q / model.act1.gamma
+    z2 = trace.x[:, 4 * n:5 * n] - q / model.act2.gamma
+    tau1, tau2 = model.act1.K_bar * z1, model.act2.K_bar * z2            # (4.2)
+    cmd = trace.applied      # (N+1, 2, n): torque the actuators produce (0 while failed)
+    w = _win(t, 1.0, 10.0)
+    tv = [float(np.sum(np.abs(np.diff(cmd[w, i], axis=0)))) / 9.0 for i in (0, 1)]
+    lim = np.asarray(limit, float)[:, None]
+    at_limit = np.any(np.abs(cmd) >= lim[None] * (1 - 1e-12), axis=(1, 2))
+    last_limit = float(t[at_limit][-1]) if np.any(at_limit) else -math.inf
+    rms = lambda v, m: float(np.sqrt(np.mean(v[m] ** 2)))  # noqa: E731
+    app = trace.applied
+    return {
+        'finite': finite,
+        'max_e_1_10': float(np.max(e[w])) if finite else math.inf,
+        'max_e_4_10': float(np.max(e[_win(t, 4.0, 10.0)])) if finite else math.inf,
+        'max_e': float(np.max(e)) if finite else math.inf,
+        'rms_um1_4_10': rms(app[:, 0], _win(t, 4.0, 10.0)),
+        'rms_tau_ratio_1_3': rms(tau1, _win(t, 1.0, 3.0)) / max(rms(tau2, _win(t, 1.0, 3.0)),
+                                                                 1e-300),
+        'tv_um1_per_s': tv[0],
+        'tv_um2_per_s': tv[1],
+        'last_at_limit_s': last_limit,
+    }
+
+
+def scenario(pp: Mapping, cp: Mapping, fault: bool) -> dict[str, float]:
+    faults = [parse_fault(FAULT, pp['joints'])] if fault else []
+    if fault and len(pp['joints']) > 1:
+        faults = [parse_fault(f'{j}:2@3.0', pp['joints']) for j in pp['joints']]
+    with np.errstate(all='ignore'):
+        trace = simulate(pp, cp, faults)
+    return run_figures(trace, pp['torque_limit_Nm'], model_from_params(pp))
+
+
+def pair(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
+    """(both actuators, actuator 2 failing at 3 s)."""
+    return scenario(pp, cp, False), scenario(pp, cp, True)
+
+
+# --- plants -------------------------------------------------------------------------------------
+def random_plants(pp: Mapping, count: int, seed: int, u: float = 0.5):
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(count):
+        p = dict(pp)
+        scale = {}
+        for name in UNCERTAIN:
+            f = rng.uniform(1 - u, 1 + u, size=len(p[name]))
+            p[name] = [v * s for v, s in zip(pp[name], f)]
+            scale[name] = [round(float(s), 3) for s in f]
+        out.append((f'random#{k:02d}', p, scale))
+    return out
+
+
+def corner_plants(pp: Mapping, u: float = 0.5):
+    out = []
+    for signs in itertools.product((-1, 1), repeat=len(UNCERTAIN)):
+        p = dict(pp)
+        scale = {}
+        for name, s in zip(UNCERTAIN, signs):
+            p[name] = [v * (1 + s * u) for v in pp[name]]
+            scale[name] = 1 + s * u
+        tag = ''.join('+' if s > 0 else '-' for s in signs)
+        out.append((f'corner{tag}', p, scale))
+    return out
+
+
+def _job(args):
+    name, pp, cp = args
+    t0 = time.perf_counter()
+    both, fail = pair(pp, cp)
+    return name, both, fail, time.perf_counter() - t0
+
+
+# --- checks ------------------------------------------------------------------------------------
+class Report:
+    def __init__(self):
+        self.rows = []
+
+    def check(self, label: str, value: float, ok: bool, rule: str) -> bool:
+        self.rows.append(ok)
+        print(f"  [{'PASS' if ok else 'FAIL'}] {label:58s} {value:12.4g}   ({rule})", flush=True)
+        return ok
+
+
+def paper_setting_checks(rep: Report, both: dict, fail: dict, tag: str) -> None:
+    rep.check(f'{tag} both: max|e_L| over [1,10] s [rad]', both['max_e_1_10'],
+              both['max_e_1_10'] <= 1e-3, '<= 1e-3')
+    rep.check(f'{tag} act.2 fails at 3 s: max|e_L| over [4,10] s [rad]', fail['max_e_4_10'],
+              fail['max_e_4_10'] <= 5e-3, '<= 5e-3')
+    ratio = fail['rms_um1_4_10'] / both['rms_um1_4_10']
+    rep.check(f'{tag} RMS u_m1 [4,10] s, fail / both', ratio, ratio >= 1.8, '>= 1.8')
+    r = both['rms_tau_ratio_1_3']
+    rep.check(f'{tag} both: RMS tau_1 / RMS tau_2 over [1,3] s', r, 0.95 <= r <= 1.05,
+              'in [0.95, 1.05]')
+    for run, label in ((both, 'both'), (fail, 'fail')):
+        for i in (1, 2):
+            tv = run[f'tv_um{i}_per_s']
+            rep.check(f'{tag} {label}: total variation of u_m{i} [1,10] s [N m/s]', tv,
+                      tv <= 100.0, '<= 100')
+        rep.check(f'{tag} {label}: last sample at the torque limit [s]',
+                  run['last_at_limit_s'], run['last_at_limit_s'] < 0.5, '< 0.5 (none after)')
+
+
+def load(config: Path):
+    pp = node_params(config, 'plant')
+    cp = node_params(config, 'controller')
+    return pp, cp
+
+
+def section_nominal(rep: Report, config: Path) -> None:
+    print(f'\n== nominal: the paper\'s setting, {config.name}, offline at 1 kHz')
+    pp, cp = load(config)
+    both, fail = pair(pp, cp)
+    paper_setting_checks(rep, both, fail, 'nominal')
+
+
+def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
+                   workers: int, verbose: bool = True) -> tuple[str, Mapping] | None:
+    print(f'\n== robust: {config.name} on {count} random plants (seed {seed})'
+          + (' + the 256 corners of the box' if corners else '') + f', {workers} processes')
+    pp, cp = load(config)
+    plants = random_plants(pp, count, seed) + (corner_plants(pp) if corners else [])
+    jobs = [(name, p, cp) for name, p, _ in plants]
+    t0 = time.perf_counter()
+    with mp.get_context('fork').Pool(workers) as pool:
+        results = pool.map(_job, jobs, chunksize=1)
+    print(f'  {len(jobs)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall')
+    scales = {name: s for name, _, s in plants}
+    if verbose:
+        for name, b, f, wall in results:
+            print(f'    {name:16s} both {b["max_e_1_10"]:10.4g}  fail {f["max_e_4_10"]:10.4g} rad'
+                  f'  last at limit {max(b["last_at_limit_s"], f["last_at_limit_s"]):6.3g} s')
+    div = [r[0] for r in results if not (r[1]['finite'] and r[2]['finite']
+                                          and r[1]['max_e_1_10'] < DIVERGED
+                                          and r[2]['max_e_1_10'] < DIVERGED)]
+    rep.check('robust: runs diverged (count)', len(div), not div, '0')
+    last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
+    rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
+              '< 1 (none after)')
+    worst_both = max(results, key=lambda r: r[1]['max_e_1_10'])
+    worst_fail = max(results, key=lambda r: r[2]['max_e_4_10'])
+    rep.check(f'robust both: max|e_L| [1,10] s, worst = {worst_both[0]}',
+              worst_both[1]['max_e_1_10'], worst_both[1]['max_e_1_10'] <= 2e-2, '<= 2e-2')
+    rep.check(f'robust fail: max|e_L| [4,10] s, worst = {worst_fail[0]}',
+              worst_fail[2]['max_e_4_10'], worst_fail[2]['max_e_4_10'] <= 5e-2, '<= 5e-2')
+    for name in dict.fromkeys((worst_both[0], worst_fail[0])):
+        print(f'  {name}: parameter scale {scales[name]}')
+    rnd = [r for r in results if r[0].startswith('random')]
+    worst_rnd = max(rnd, key=lambda r: max(r[1]['max_e_1_10'], r[2]['max_e_4_10']))
+    print(f'  worst of the random plants: {worst_rnd[0]} (both {worst_rnd[1]["max_e_1_10"]:.4g},'
+          f' fail {worst_rnd[2]["max_e_4_10"]:.4g} rad); scale {scales[worst_rnd[0]]}')
+    return worst_rnd[0], dict(plants[[p[0] for p in plants].index(worst_rnd[0])][1])
+
+
+def section_two_link(rep: Report, config: Path) -> None:
+    print(f'\n== two_link: {config.name}, nominal plant, offline at 1 kHz')
+    pp, cp = load(config)
+    both, fail = pair(pp, cp)
+    paper_setting_checks(rep, both, fail, '2-link')
+
+
+def section_baseline(rep: Report, config: Path, worst: tuple[str, Mapping]) -> None:
+    name, pp = worst
+    print(f'\n== baseline: robust ({config.name}) vs pd_gravity on the worst random plant {name}')
+    _, cp = load(config)
+    rob = pair(pp, cp)
+    base = pair(pp, dict(cp, law='pd_gravity'))
+    print(f"  {'':12s} {'robust':>12s} {'pd_gravity':>12s}")
+    for label, key, k in (('both [1,10]', 'max_e_1_10', 0), ('fail [4,10]', 'max_e_4_10', 1)):
+        print(f'  {label:12s} {rob[k][key]:12.4g} {base[k][key]:12.4g}   max|e_L| [rad]')
+    for k, label in ((0, 'both'), (1, 'fail')):
+        key = 'max_e_1_10' if k == 0 else 'max_e_4_10'
+        rep.check(f'robust beats baseline on {name} ({label}): baseline / robust',
+                  base[k][key] / rob[k][key], rob[k][key] < base[k][key], '> 1')
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='check_issue3', description=__doc__.splitlines()[0])
+    ap.add_argument('--config', type=Path, default=ROOT / 'config' / 'tuned.yaml')
+    ap.add_argument('--robust-config', type=Path, default=None,
+                    help='config for the robustness and baseline sections (default: --config)')
+    ap.add_argument('--two-link-config', type=Path, default=ROOT / 'config' / 'two_link.yaml')
+    ap.add_argument('--only', action='append',
+                    choices=('nominal', 'robust', 'two_link', 'baseline'))
+    ap.add_argument('--plants', type=int, default=20)
+    ap.add_argument('--seed', type=int, default=3)
+    ap.add_argument('--no-corners', action='store_true')
+    ap.add_argument('--workers', type=int, default=2)
+    args = ap.parse_args(argv)
+    only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline'))
+    rcfg = args.robust_config or args.config
+    rep = Report()
+    t0 = time.perf_counter()
+    if 'nominal' in only:
+        section_nominal(rep, args.config)
+    worst = None
+    if only & {'robust', 'baseline'}:
+        if 'robust' in only:
+            worst = section_robust(rep, rcfg, args.plants, args.seed, not args.no_corners,
+                                   args.workers)
+        else:
+            worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
+    if 'two_link' in only:
+        section_two_link(rep, args.two_link_config)
+    if 'baseline' in only and worst is not None:
+        section_baseline(rep, rcfg, worst)
+    print(f'\n{sum(rep.rows)}/{len(rep.rows)} checks pass ({time.perf_counter() - t0:.0f} s)')
+    return 0 if all(rep.rows) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

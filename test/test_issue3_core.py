@@ -1,0 +1,181 @@
+"""Issue 3 core pieces without ROS: 'model' derivative mode, start-up reference, robust-term
+cap, residual bounds, sampled-data check, baseline law, make_law, the 2-link arm (fast)."""
+import numpy as np
+import pytest
+
+from rlfj_control.core import bounds as bnd
+from rlfj_control.core.config import node_params
+from rlfj_control.core.law import (BaselineLaw, ModelDerivativeLaw, RobustLaw, _cutoff,
+                                   _soft_limit, make_law)
+from rlfj_control.core.model import TwoLink, model_from_params
+from rlfj_control.core.sampled import sampled_data_warnings
+from rlfj_sim.offline import simulate
+
+from conftest import CONFIG
+
+RNG = np.random.default_rng(11)
+
+
+@pytest.fixture
+def tuned():
+    return node_params(CONFIG / 'tuned.yaml', 'controller')
+
+
+@pytest.fixture
+def paper():
+    return node_params(CONFIG / 'paper.yaml', 'controller')
+
+
+def test_make_law_selects_by_law_and_derivative_mode(paper, tuned):
+    assert type(make_law(paper)) is RobustLaw
+    assert type(make_law(tuned)) is ModelDerivativeLaw
+    assert type(make_law(dict(tuned, law='pd_gravity'))) is BaselineLaw
+
+
+def test_model_mode_tracks_exactly_without_disturbances(tuned):
+    """Nominal plant, no disturbances: with the derivatives computed the cascade is exact, so
+    after the start-up the error is at the level of the finite differences."""
+    pp = node_params(CONFIG / 'tuned.yaml', 'plant')
+    pp.update(duration_s=1.3, T_L_amplitude_Nm=0.0, T_m_amplitude_Nm=0.0)
+    tr = simulate(pp, tuned)
+    late = tr.t >= 1.1
+    assert np.max(np.abs(tr.e_L[late])) < 2e-5
+    assert np.max(np.abs(tr.applied)) < 50.0
+
+
+def test_startup_reference_starts_the_cascade_at_rest(tuned):
+    """Zero windup under full gravity: eta_i and Pi_i start at ~0, and nothing is commanded
+    beyond the limit at the first sample."""
+    law = make_law(tuned)
+    q, dq = np.array([np.pi / 2]), np.array([1.0])
+    out = law.step(0.0, q, dq, q.copy(), dq.copy(), q.copy(), dq.copy())
+    assert np.max(np.abs(out.e_L)) == 0.0
+    for i in (0, 1):
+        assert abs(out.eta[i][0]) < 1e-9 and abs(out.Pi[i][0]) < 1e-3
+        assert abs(out.u_m[i][0]) < 50.0
+
+
+def test_cutoff_is_c4_and_its_derivatives_are_consistent():
+    s = np.linspace(0.0, 1.0, 2001)
+    f0, f1, f2 = _cutoff(s)
+    assert f0[0] == 1.0 and f1[0] == 0.0 and abs(f0[-1]) < 1e-15
+    assert np.allclose(np.gradient(f0, s)[5:-5], f1[5:-5], atol=1e-4)
+    assert np.allclose(np.gradient(f1, s)[5:-5], f2[5:-5], atol=1e-3)
+    assert abs(f2[-1]) < 1e-12 and np.all(_cutoff(np.array([1.5]))[0] == 0.0)
+
+
+def test_soft_limit_bounds_and_is_near_identity_inside():
+    x = np.linspace(-50, 50, 1001)
+    y = _soft_limit(x, 3.0)
+    assert np.all(np.abs(y) < 3.0) and np.all(np.sign(y) == np.sign(x))
+    small = np.abs(x) <= 0.5
+    assert np.allclose(y[small], x[small], rtol=2e-3)
+    assert np.array_equal(_soft_limit(x, 0.0), x)
+
+
+def test_capped_robust_term_satisfies_lemma_b1_with_the_enlarged_epsilon(tuned):
+    law = make_law(tuned)
+    for _ in range(300):
+        y = RNG.normal(size=(1, 2)) * RNG.choice([1e-3, 1.0, 30.0])
+        rho, eps, cap = RNG.uniform(0.1, 100), RNG.uniform(0.01, 10), RNG.uniform(1, 100)
+        v = law._robust(y, np.array([rho]), eps, cap)[0]
+        slope0 = rho ** 2 / (eps + rho ** 2 / cap)
+        assert slope0 <= cap
+        assert rho * np.linalg.norm(y) - y[0] @ v <= eps + rho ** 2 / cap + 1e-9
+
+
+def test_residual_bound_dominates_the_true_residual_over_the_box(tuned):
+    nominal = model_from_params(tuned)
+    rb = bnd.residual_bounds(nominal, 0.5, 0.1, 0.1)
+    for _ in range(200):
+        f = RNG.uniform(0.5, 1.5, size=2)
+        true = nominal.links.with_params(nominal.links.mass * f[0], nominal.links.length * f[1])
+        q, dq, v, a = (RNG.normal(size=(1, 1)) * 3 for _ in range(4))
+        res = true.mv_b(q, dq, v, a) - nominal.links.mv_b(q, dq, v, a)
+        assert np.linalg.norm(res) <= bnd.link_residual(nominal.links, rb, q, dq, v, a, 1e-6)[0]
+
+
+def test_sampled_data_check_flags_the_paper_and_passes_tuned(paper, tuned):
+    w = sampled_data_warnings(paper)
+    assert any(x.startswith('L level, nominal model') and 'eps_L >=' in x for x in w)
+    assert any(x.startswith('pi_1 level, nominal model') and 'eps_pi[0] >=' in x for x in w)
+    assert any("derivative_mode 'zero'" in x for x in w)
+    assert not [x for x in sampled_data_warnings(tuned) if 'nominal model' in x]
+    assert sampled_data_warnings(dict(tuned, law='pd_gravity')) == []
+    slow = sampled_data_warnings(dict(tuned, rate_hz=200.0))
+    assert any('rate_hz >=' in x and 'nominal model' in x for x in slow)
+
+
+def test_baseline_is_motor_pd_plus_gravity_split_equally(tuned):
+    p = dict(tuned, law='pd_gravity', pd_kp=[100.0], pd_kd=[10.0])
+    law = make_law(p)
+    q, dq = np.array([1.2]), np.array([0.3])
+    qm, dqm = np.array([1.5]), np.array([0.4])
+    out = law.step(0.5, q, dq, qm, dqm, qm, dqm)
+    q_d, dq_d = np.sin(0.5) + np.pi / 2, np.cos(0.5)
+    theta_d = q_d + 9.8 * np.sin(q_d) / 20.0
+    tau = 9.8 * np.sin(1.2) + 100 * (theta_d - 1.5) + 10 * (dq_d - 0.4)
+    assert np.allclose(out.u_m[0], tau / 2) and np.allclose(out.u_m[1], tau / 2)
+    assert np.isnan(out.rho_L) and np.all(out.eta[0] == 0)
+
+
+# --- the 2-link arm ------------------------------------------------------------------------
+def arm(convention='sin'):
+    return TwoLink(np.array([1.0, 0.7]), np.array([1.0, 0.8]), 9.8, convention)
+
+
+def test_two_link_property_1_inertia_symmetric_positive_definite_and_bounded():
+    links = arm()
+    m_L, m_U = bnd.inertia_extremes(links, 0.5)
+    q = RNG.uniform(-np.pi, np.pi, size=(500, 2))
+    for th in (links, links.with_params(links.mass * 0.5, links.length * 1.5)):
+        M = th.inertia_b(q)
+        assert np.allclose(M, np.transpose(M, (0, 2, 1)))
+        ev = np.linalg.eigvalsh(M)
+        assert np.all(ev > 0) and np.all(ev >= m_L - 1e-12) and np.all(ev <= m_U + 1e-12)
+
+
+def test_two_link_property_2_skew_symmetry():
+    links = arm()
+    for _ in range(100):
+        q, dq, x = RNG.normal(size=(3, 2)) * 2
+        h = 1e-6
+        M_dot = (links.inertia(q + h * dq) - links.inertia(q - h * dq)) / (2 * h)
+        N = M_dot - 2 * links.coriolis(q, dq)
+        assert abs(x @ N @ x) < 1e-7 * (1 + np.abs(N).max())
+        assert np.allclose(N, -N.T, atol=1e-7)
+
+
+@pytest.mark.parametrize('convention', ['sin', 'cos'])
+def test_two_link_regressor_and_energy(convention):
+    """Y theta = M a + V_m v + G; G is the gradient of the potential; the free arm conserves
+    energy (which checks M, V_m and G together)."""
+    links = arm(convention)
+    q, dq, v, a = (RNG.normal(size=(5, 2)) for _ in range(4))
+    assert np.allclose(links.regressor_b(q, dq, v, a) @ links.theta(),
+                       links.mv_b(q, dq, v, a))
+    f = np.sin if convention == 'sin' else np.cos
+    F = (lambda x: -np.cos(x)) if convention == 'sin' else np.sin   # F' = f
+
+    def potential(qq):
+        m1, m2 = links.mass
+        l1, l2 = links.length
+        return 9.8 * ((m1 + m2) * l1 * F(qq[0]) + m2 * l2 * F(qq[0] + qq[1]))
+    qq, h = np.array([0.3, -0.7]), 1e-6
+    grad = [(potential(qq + h * e) - potential(qq - h * e)) / (2 * h) for e in np.eye(2)]
+    assert np.allclose(grad, links.gravity_torque(qq), atol=1e-6)
+    assert f is not None
+    x = np.array([0.3, -0.7, 0.5, 1.0])
+
+    def energy(x):
+        return 0.5 * x[2:] @ links.inertia(x[:2]) @ x[2:] + potential(x[:2])
+    e0, dt = energy(x), 1e-3
+    for _ in range(2000):
+        def rhs(y):
+            return np.concatenate((y[2:], links.forward(y[:2], y[2:], np.zeros(2))))
+        k1 = rhs(x)
+        k2 = rhs(x + dt / 2 * k1)
+        k3 = rhs(x + dt / 2 * k2)
+        k4 = rhs(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    assert abs(energy(x) - e0) < 1e-6 * (1 + abs(e0))
