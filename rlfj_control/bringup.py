@@ -135,7 +135,8 @@ def parse_args(argv: Sequence[str] | None):
     ap = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
     ap.add_argument('--params-file', type=Path, default=None,
                     help='ROS 2 params file for every node (default: the installed '
-                         'config/paper.yaml)')
+                         'config/tuned.yaml, the best configuration; the paper\'s own numbers '
+                         'are in config/paper.yaml)')
     ap.add_argument('--bag', type=Path, default=None,
                     help='bag folder to create (default: bags/rlfj_<UTC time>)')
     ap.add_argument('--fail', default='joint1:2@3.0', metavar='JOINT:ACTUATOR@TIME',
@@ -150,7 +151,7 @@ def parse_args(argv: Sequence[str] | None):
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
-    params_file = args.params_file or package_file('share', PACKAGE, 'config', 'paper.yaml')
+    params_file = args.params_file or package_file('share', PACKAGE, 'config', 'tuned.yaml')
     try:
         plant = node_params(params_file, 'plant')
         node_params(params_file, 'controller')

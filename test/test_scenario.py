@@ -107,3 +107,21 @@ def test_bringup_prints_bag_and_summary(runs):
     for key in ('max_abs_e_L_before_fault_rad', 'max_abs_e_L_after_fault_rad', 'rms_u_m1_Nm',
                 'rms_u_m2_Nm'):
         assert key in log
+
+
+def test_tuned_config_tracks_over_ros_as_offline(tmp_path_factory):
+    """config/tuned.yaml (the main command's): the ROS lockstep run equals the offline run and
+    tracks: max |e_L| over [1, 3] s <= 1e-3 rad, over [4, 10] s <= 5e-3 rad after the failure."""
+    folder = tmp_path_factory.mktemp('tuned')
+    proc = run_command([executable('bringup'), '--bag', str(folder / 'bag'), '--params-file',
+                        str(CONFIG / 'tuned.yaml'), '--fail', 'joint1:2@3.0'],
+                       timeout=600, log=folder / 'bringup.log')
+    assert proc.returncode == 0
+    bag = read_bag(folder / 'bag', require=TOPICS)
+    pp = node_params(CONFIG / 'tuned.yaml', 'plant')
+    cp = node_params(CONFIG / 'tuned.yaml', 'controller')
+    trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
+    assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
+    t, e = bag.controller_state.stamp, np.abs(bag.controller_state.e_L[:, 0])
+    assert np.max(e[(t >= 1) & (t < 3)]) <= 1e-3
+    assert np.max(e[(t >= 4) & (t <= 10)]) <= 5e-3

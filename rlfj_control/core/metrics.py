@@ -35,6 +35,9 @@ def scenario_summary(t: np.ndarray, e_L: np.ndarray, tau1: np.ndarray, tau2: np.
     return {
         'max_abs_e_L_before_fault_rad': max_abs(e_L, window(t, 0.0, tf)),
         'max_abs_e_L_after_fault_rad': max_abs(e_L, window(t, tf, math.inf)),
+        # The same without the first second of the run (start-up) and of the failure:
+        'max_abs_e_L_1s_to_fault_rad': max_abs(e_L, window(t, 1.0, tf)),
+        'max_abs_e_L_fault+1s_to_end_rad': max_abs(e_L, window(t, tf + 1.0, math.inf)),
         'rms_u_m1_Nm': rms(tau1),
         'rms_u_m2_Nm': rms(tau2),
         'fault_time_s': math.nan if fault_time is None else fault_time,
