@@ -31,6 +31,25 @@ class Gains:
     eps_pi: tuple
 
 
+def gains_from_params(p: Mapping) -> Gains:
+    """The gains and epsilons of a validated controller parameter set."""
+    return Gains(alpha=p['alpha_per_s'], k_L=p['k_L'], k_eta=tuple(p['k_eta']),
+                 k_pi=tuple(p['k_pi']), eps_L=p['eps_L'], eps_eta=tuple(p['eps_eta']),
+                 eps_pi=tuple(p['eps_pi']))
+
+
+def trajectory_from_params(p: Mapping) -> Sinusoid:
+    """The desired trajectory (5.2) of a validated controller parameter set."""
+    def arr(name):
+        return np.asarray(p[name], dtype=float)
+    return Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
+
+
+def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
+    """Bounds of the uncertainty box around ``nominal`` (2.5)-(2.11) from the parameters."""
+    return bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+
+
 @dataclass
 class LawOutput:
     """Everything one step of the law computes, named after the paper."""
@@ -84,13 +103,9 @@ class RobustLaw:
     def from_params(cls, p: Mapping) -> 'RobustLaw':
         """Build from a validated controller parameter set (params.CONTROLLER_PARAMS)."""
         nominal = model_from_params(p)
-        bounds = bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
-                                  p['T_m_bound_Nm'])
-        gains = Gains(alpha=p['alpha_per_s'], k_L=p['k_L'], k_eta=tuple(p['k_eta']),
-                      k_pi=tuple(p['k_pi']), eps_L=p['eps_L'], eps_eta=tuple(p['eps_eta']),
-                      eps_pi=tuple(p['eps_pi']))
-        arr = lambda name: np.asarray(p[name], dtype=float)  # noqa: E731
-        traj = Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
+        bounds = bounds_from_params(nominal, p)
+        gains = gains_from_params(p)
+        traj = trajectory_from_params(p)
         return cls(nominal, bounds, gains, traj, p['smooth_norms'], p['sigma'])
 
     def _term(self, y: np.ndarray, rho_fn, eps: float) -> tuple[np.ndarray, float]:
@@ -269,15 +284,11 @@ class ModelDerivativeLaw:
     @classmethod
     def _from_params(cls, p: Mapping) -> 'ModelDerivativeLaw':
         nominal = model_from_params(p)
-        bounds = bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
-                                  p['T_m_bound_Nm'])
+        bounds = bounds_from_params(nominal, p)
         rbounds = bnd.residual_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
                                       p['T_m_bound_Nm'])
-        gains = Gains(alpha=p['alpha_per_s'], k_L=p['k_L'], k_eta=tuple(p['k_eta']),
-                      k_pi=tuple(p['k_pi']), eps_L=p['eps_L'], eps_eta=tuple(p['eps_eta']),
-                      eps_pi=tuple(p['eps_pi']))
-        arr = lambda name: np.asarray(p[name], dtype=float)  # noqa: E731
-        traj = Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
+        gains = gains_from_params(p)
+        traj = trajectory_from_params(p)
         return cls(nominal, bounds, rbounds, gains, traj, p['sigma'], p['startup_s'],
                    p['rho_derivative_error'], p['windup_limit_rad'], p['windup_rate_limit_rad_s'],
                    p['robust_slope_max'])
@@ -518,9 +529,9 @@ class BaselineLaw:
 
     @classmethod
     def from_params(cls, p: Mapping) -> 'BaselineLaw':
-        arr = lambda name: np.asarray(p[name], dtype=float)  # noqa: E731
-        traj = Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
-        return cls(model_from_params(p), arr('pd_kp'), arr('pd_kd'), p['alpha_per_s'], traj)
+        return cls(model_from_params(p), np.asarray(p['pd_kp'], dtype=float),
+                   np.asarray(p['pd_kd'], dtype=float), p['alpha_per_s'],
+                   trajectory_from_params(p))
 
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         q_d, dq_d, _, _ = self.trajectory(t)

@@ -132,34 +132,34 @@ class ControllerNode(Node):
         self._lag[1] += lag
         self._lag[2] += 1
 
-    def on_links(self, msg: wire.JointState, info=None) -> None:
-        n = len(self.joints)
+    def _read_state(self, msg: wire.JointState, names: list, topic: str, info):
+        """(stamp ns, position, velocity) of a valid state message in configured order, or
+        None after rejecting and counting it."""
         ns = stamp_ns(msg.header.stamp)
         try:
-            order = wire.order_of(msg.name, self.joints, wire.JOINT_STATES)
-            q = wire.field_array(msg.position, order, n, wire.JOINT_STATES, 'position')
-            dq = wire.field_array(msg.velocity, order, n, wire.JOINT_STATES, 'velocity')
-            self._check_stamp(wire.JOINT_STATES, ns)
+            order = wire.order_of(msg.name, names, topic)
+            position = wire.field_array(msg.position, order, len(names), topic, 'position')
+            velocity = wire.field_array(msg.velocity, order, len(names), topic, 'velocity')
+            self._check_stamp(topic, ns)
         except wire.MessageRejected as exc:
-            return self._reject(exc)
+            self._reject(exc)
+            return None
         self._note_lag(info)
-        self.gate.accept(wire.JOINT_STATES, ns)
-        self._arrived(self._links, ns, (q, dq))
+        self.gate.accept(topic, ns)
+        return ns, position, velocity
+
+    def on_links(self, msg: wire.JointState, info=None) -> None:
+        state = self._read_state(msg, self.joints, wire.JOINT_STATES, info)
+        if state is not None:
+            ns, q, dq = state
+            self._arrived(self._links, ns, (q, dq))
 
     def on_motors(self, msg: wire.JointState, info=None) -> None:
-        n = len(self.motors)
-        ns = stamp_ns(msg.header.stamp)
-        try:
-            order = wire.order_of(msg.name, self.motors, wire.MOTOR_STATES)
-            qm = wire.field_array(msg.position, order, n, wire.MOTOR_STATES, 'position')
-            dqm = wire.field_array(msg.velocity, order, n, wire.MOTOR_STATES, 'velocity')
-            self._check_stamp(wire.MOTOR_STATES, ns)
-        except wire.MessageRejected as exc:
-            return self._reject(exc)
-        self._note_lag(info)
-        self.gate.accept(wire.MOTOR_STATES, ns)
-        half = n // 2
-        self._arrived(self._motors, ns, (qm[:half], dqm[:half], qm[half:], dqm[half:]))
+        state = self._read_state(msg, self.motors, wire.MOTOR_STATES, info)
+        if state is not None:
+            ns, qm, dqm = state
+            half = len(self.motors) // 2
+            self._arrived(self._motors, ns, (qm[:half], dqm[:half], qm[half:], dqm[half:]))
 
     def drain_counter(self) -> int:
         """State messages received: after Ctrl-C the node answers what is still queued."""
