@@ -134,3 +134,28 @@ def test_fault_service_over_dds(ros):
     assert res.success and 'not failed' in res.message    # no plant announced the failure
     injector.destroy_node()
     client_node.destroy_node()
+
+
+def test_controller_warns_at_start_up_when_gains_cannot_be_realised_at_its_rate():
+    """paper.yaml at 1 kHz: the boundary-layer slopes are far beyond the sample rate."""
+    import signal
+    import subprocess
+    import time
+
+    from conftest import executable
+    proc = subprocess.Popen([executable('controller'), '--ros-args', '--params-file',
+                             str(CONFIG / 'paper.yaml')], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        lines = []
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            lines.append(line)
+            if 'law robust' in line:           # logged right after the warnings
+                break
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+    text = ''.join(lines)
+    assert 'suggest eps_L >=' in text and 'suggest eps_pi[0] >=' in text

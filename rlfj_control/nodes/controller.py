@@ -28,6 +28,7 @@ from rclpy.node import Node
 
 from rlfj_control.core.law import LawOutput, make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS
+from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_control.core.supervision import REASONS, Rejections, StampGate, Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns
 from rlfj_control.nodes import wire
@@ -72,6 +73,8 @@ class ControllerNode(Node):
         self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s, self.check_watchdog)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         p = self.params
+        for warning in sampled_data_warnings(p):       # gains and epsilons against rate_hz
+            self.get_logger().warn(warning)
         self.get_logger().info(
             f"law {p['law']} ({p['derivative_mode']} derivatives), joints {self.joints}, "
             f"k_L {p['k_L']}, k_eta {p['k_eta']}, k_pi {p['k_pi']}, alpha {p['alpha_per_s']} 1/s")
