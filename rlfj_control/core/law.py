@@ -50,6 +50,35 @@ def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
     return bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'], p['T_m_bound_Nm'])
 
 
+def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
+    """Points (T, Q, DQ) for central differences of a function of (t, q, dq).
+
+    Row 0 is the centre (t, q, dq); rows 1 and 2 step +/- h along the state velocity
+    (1, dq, ddq), so (f[1] - f[2]) / 2h is df/dt; with ``with_jacobian``, rows 3 + 2j and
+    4 + 2j step dq_j by +/- d, for df/d(dq_j). ``q``, ``dq``, ``ddq`` may carry leading batch
+    axes (..., n); ``t`` is a scalar or (..., 1). Shapes: T (m, ..., 1), Q and DQ (m, ..., n).
+    """
+    n = q.shape[-1]
+    m = 3 + 2 * n if with_jacobian else 3
+    T = np.empty((m, *q.shape[:-1], 1))
+    Q = np.empty((m, *q.shape))
+    DQ = np.empty((m, *q.shape))
+    T[:] = t
+    Q[:] = q
+    DQ[:] = dq
+    T[1] += h
+    T[2] -= h
+    Q[1] += h * dq
+    Q[2] -= h * dq
+    DQ[1] += h * ddq
+    DQ[2] -= h * ddq
+    if with_jacobian:
+        for j in range(n):
+            DQ[3 + 2 * j, ..., j] += d
+            DQ[4 + 2 * j, ..., j] -= d
+    return T, Q, DQ
+
+
 @dataclass
 class LawOutput:
     """Everything one step of the law computes, named after the paper."""
@@ -359,23 +388,8 @@ class ModelDerivativeLaw:
         ddq_hat = self._acc_hat(q, dq, z)
         h, d = self.FD_STEP_S, self.FD_STEP_DQ
         # u_L at: centre, +/- h along (1, dq, ddq_hat), (+/- d along each dq_j)
-        m = 3 + 2 * n if self.rho_derivative_error else 3
-        T = np.empty((m, P, 1))
-        Q = np.empty((m, P, n))
-        DQ = np.empty((m, P, n))
-        T[:] = t
-        Q[:] = q
-        DQ[:] = dq
-        T[1] += h
-        T[2] -= h
-        Q[1] += h * dq
-        Q[2] -= h * dq
-        DQ[1] += h * ddq_hat
-        DQ[2] -= h * ddq_hat
-        if self.rho_derivative_error:
-            for j in range(n):
-                DQ[3 + 2 * j, :, j] += d
-                DQ[4 + 2 * j, :, j] -= d
+        T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
+        m = T.shape[0]
         uL_all, r_all, rho_all = self._u_L(T.reshape(m * P, 1), Q.reshape(m * P, n),
                                            DQ.reshape(m * P, n))
         uL_all = uL_all.reshape(m, P, n)
@@ -445,23 +459,10 @@ class ModelDerivativeLaw:
             self._start = (q_d0 - q, dq_d0 - dq, ddq_d0 - ddq_hat,
                            dddq_d0 - (ddq_p - ddq_m) / (2.0 * h))
         h, d = self.FD_STEP_S, self.FD_STEP_DQ
-        m = 3 + 2 * n if self.rho_derivative_error else 3
-        T = np.full((m, 1), t)
-        Q = np.tile(q, (m, 1))
-        DQ = np.tile(dq, (m, 1))
-        QM = np.tile(qm[:, None, :], (1, m, 1))
-        T[1] += h
-        T[2] -= h
-        Q[1] += h * dq
-        Q[2] -= h * dq
-        DQ[1] += h * ddq_hat
-        DQ[2] -= h * ddq_hat
+        T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
+        QM = np.tile(qm[:, None, :], (1, T.shape[0], 1))
         QM[:, 1] += h * dqm
         QM[:, 2] -= h * dqm
-        if self.rho_derivative_error:
-            for j in range(n):
-                DQ[3 + 2 * j, j] += d
-                DQ[4 + 2 * j, j] -= d
         u_eta_all, eta_all, _, _, acc_err, uL_all, r_all, rho_eta_all, rho_L_all = \
             self._u_eta(T, Q, DQ, QM)
         u_eta, eta = u_eta_all[:, 0], eta_all[:, 0]                          # (2, n)
