@@ -71,6 +71,24 @@ def _finite_or_none(values: np.ndarray) -> list:
     return [float(v) if math.isfinite(v) else None for v in values]
 
 
+def jsonable(obj):
+    """``obj`` with numpy arrays and numbers as lists and floats, nan / inf as null (JSON has
+    neither), for json.dumps."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
 def fig23_data(runs: Sequence[Run], title: str = '') -> dict:
     """The figure as a JSON-ready dict: panels, and per run its fault time and series.
 

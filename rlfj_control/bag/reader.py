@@ -33,6 +33,16 @@ EXPECTED_TYPES = {
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
+# ControllerState fields read, paper name -> message field (rosidl allows lower case only);
+# all but e_L, r_L, u_m1, u_m2 may be left empty by a controller (read as nan)
+CONTROLLER_ARRAYS = {
+    'q_d': 'q_d', 'dq_d': 'dq_d', 'e_L': 'e_l', 'de_L': 'de_l', 'r_L': 'r_l', 'u_L': 'u_l',
+    'eta_1': 'eta_1', 'eta_2': 'eta_2', 'u_eta_1': 'u_eta_1', 'u_eta_2': 'u_eta_2',
+    'Pi_1': 'pi_1', 'Pi_2': 'pi_2', 'u_m1': 'u_m1', 'u_m2': 'u_m2'}
+CONTROLLER_SCALARS = {
+    'rho_L': 'rho_l', 'rho_eta_1': 'rho_eta_1', 'rho_eta_2': 'rho_eta_2',
+    'rho_pi_1': 'rho_pi_1', 'rho_pi_2': 'rho_pi_2', 'gamma_2': 'gamma_2', 'x_norm': 'x_norm'}
+
 
 class BagError(Exception):
     """A bag that cannot be written or read; the message is one line naming the problem."""
@@ -69,16 +79,38 @@ class MotorCommands:
 
 @dataclass
 class ControllerStates:
-    """rlfj_msgs/ControllerState samples: e_L [rad], r_L [rad/s], u_mi [N m] (N, n), ||x|| (N,)."""
+    """rlfj_msgs/ControllerState samples, named after the paper (units: ControllerState.msg).
+
+    Arrays (N, n): q_d, dq_d, e_L, de_L, r_L, u_L, eta_1, eta_2, u_eta_1, u_eta_2, Pi_1, Pi_2,
+    u_m1, u_m2; scalars per sample (N,): rho_L, rho_eta_1, rho_eta_2, rho_pi_1, rho_pi_2,
+    gamma_2, x_norm; ``law`` is the first sample's law string ('' when there are none).
+    """
 
     stamp: np.ndarray
     log_time: np.ndarray
     joint_names: list[str]
+    q_d: np.ndarray
+    dq_d: np.ndarray
     e_L: np.ndarray
+    de_L: np.ndarray
     r_L: np.ndarray
+    u_L: np.ndarray
+    eta_1: np.ndarray
+    eta_2: np.ndarray
+    u_eta_1: np.ndarray
+    u_eta_2: np.ndarray
+    Pi_1: np.ndarray
+    Pi_2: np.ndarray
     u_m1: np.ndarray
     u_m2: np.ndarray
+    rho_L: np.ndarray
+    rho_eta_1: np.ndarray
+    rho_eta_2: np.ndarray
+    rho_pi_1: np.ndarray
+    rho_pi_2: np.ndarray
+    gamma_2: np.ndarray
     x_norm: np.ndarray
+    law: str = ''
 
 
 class FaultRecord(NamedTuple):
@@ -132,8 +164,10 @@ def _deserializer(typestore: Any) -> Callable[[bytes, str], Any]:
 class _Stream:
     """Collects samples of one array-valued topic, checking the arrays keep one width."""
 
-    def __init__(self, topic: str, names_field: str, arrays: dict[str, str]) -> None:
+    def __init__(self, topic: str, names_field: str, arrays: dict[str, str],
+                 optional: Iterable[str] = ()) -> None:
         self.topic, self.names_field, self.arrays = topic, names_field, arrays
+        self.optional = set(optional)     # fields that may be empty: nan then
         self.stamps: list[float] = []
         self.log_times: list[float] = []
         self.names: list[str] | None = None
@@ -149,6 +183,8 @@ class _Stream:
                            f'the first named {self.names}')
         for key, attr in self.arrays.items():
             row = np.asarray(getattr(msg, attr), dtype=float)
+            if row.size == 0 and key in self.optional:
+                row = np.full(len(names), np.nan)
             if row.shape != (len(names),):
                 raise BagError(f'{self.topic} message {len(self.stamps)}: {attr} has '
                                f'{row.size} entries for {len(names)} names')
@@ -197,16 +233,20 @@ def read_bag(path: str | Path, require: Iterable[str] = ()) -> BagData:
     ms = _Stream('/motor_states', 'name', {'position': 'position', 'velocity': 'velocity',
                                            'effort': 'effort'})
     mc = _Stream('/motor_commands', 'joint_names', {'u_m1': 'u_m1', 'u_m2': 'u_m2'})
-    cs = _Stream('/controller_state', 'joint_names',
-                 {'e_L': 'e_l', 'r_L': 'r_l', 'u_m1': 'u_m1', 'u_m2': 'u_m2'})
-    x_norm: list[float] = []
+    cs = _Stream('/controller_state', 'joint_names', CONTROLLER_ARRAYS,
+                 optional=set(CONTROLLER_ARRAYS) - {'e_L', 'r_L', 'u_m1', 'u_m2'})
+    cs_scalars: dict[str, list[float]] = {k: [] for k in CONTROLLER_SCALARS}
+    laws: list[str] = []
     faults: dict[str, list[FaultRecord]] = {'/fault_events': [], '/fault_requests': []}
     clock: list[float] = []
 
     def controller(msg: Any, t: int) -> None:
-        """A ControllerState: the arrays, and the scalar ||x||."""
+        """A ControllerState: the arrays, the scalars, the law's name (first sample's)."""
         cs.add(msg, t)
-        x_norm.append(float(msg.x_norm))
+        for key, attr in CONTROLLER_SCALARS.items():
+            cs_scalars[key].append(float(getattr(msg, attr)))
+        if not laws:
+            laws.append(str(msg.law))
 
     handlers: dict[str, Callable[[Any, int], None]] = {
         '/joint_states': js.add, '/motor_states': ms.add, '/motor_commands': mc.add,
@@ -248,8 +288,9 @@ def read_bag(path: str | Path, require: Iterable[str] = ()) -> BagData:
         joint_states=JointStates(names=js.names or [], **js.result()),
         motor_states=JointStates(names=ms.names or [], **ms.result()),
         motor_commands=MotorCommands(joint_names=mc.names or [], **mc.result()),
-        controller_state=ControllerStates(joint_names=cs.names or [],
-                                          x_norm=np.array(x_norm), **cs_arrays),
+        controller_state=ControllerStates(
+            joint_names=cs.names or [], law=laws[0] if laws else '', **cs_arrays,
+            **{k: np.array(v, dtype=float) for k, v in cs_scalars.items()}),
         fault_events=faults['/fault_events'], fault_requests=faults['/fault_requests'],
         clock=np.array(clock))
 
