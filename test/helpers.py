@@ -31,13 +31,17 @@ def child_env(extra: dict[str, str] | None = None) -> dict[str, str]:
 
 
 class NodeProcess:
-    """A node started as ``python -m MODULE ARGS``; its stdout and stderr are collected."""
+    """A node started as ``python -m MODULE ARGS``; its stdout and stderr are collected.
+
+    ``prefix`` goes before the command, e.g. ``['ip', 'netns', 'exec', NS]`` (which execs the
+    command, so signals reach the node itself)."""
 
     def __init__(self, module: str, args: Sequence[str] = (), cwd: Path | None = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, prefix: Sequence[str] = ()) -> None:
         self.module = module
         self.proc = subprocess.Popen(
-            [sys.executable, '-m', module, *args], cwd=str(cwd or ROOT), env=child_env(env),
+            [*prefix, sys.executable, '-m', module, *args], cwd=str(cwd or ROOT),
+            env=child_env(env),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.stdout: list[str] = []
         self.stderr: list[str] = []
