@@ -276,14 +276,11 @@ def test_link_residual_is_the_disturbance_on_the_nominal_plant(scenario):
     rec = load_recording(bag, p)
     r = gc._recorded(rec)
     law = make_law(p.controller)
-    gn = law.gains
-    fb = g.Feedback(gn.k_L, gn.k_eta, gn.k_pi, gn.eps_L, gn.eps_eta, gn.eps_pi, law.kTL,
-                    law.sigma, law.slope_max)
     T_L = 0.1 * np.sin(10 * r.t)[:, None]
     T_m = np.stack((T_L, T_L))
-    w_L, _, _ = g.residuals(model_from_params(p.plant), r, T_L, T_m, fb)
+    w_L, _, _ = g.residuals(model_from_params(p.plant), r, T_L, T_m, law)
     sel = (r.t > 0.01) & (r.t < 1.79)
-    np.testing.assert_allclose(w_L[sel, 0], T_L[sel, 0], atol=3e-3)
+    np.testing.assert_allclose(w_L[sel, 0], T_L[sel, 0], atol=1e-3)
 
 
 # --- bad input: one line naming the problem, exit code 2 -------------------------------------

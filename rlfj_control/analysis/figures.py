@@ -146,6 +146,14 @@ def plot_fig23(runs: Sequence[Run], png: str | Path, title: str = '') -> Path:
     if len(runs) > 1 or any(np.asarray(run.e_L).ndim > 1 and np.shape(run.e_L)[1] > 1
                             for run in runs):
         axes[0].legend(fontsize=7, loc='upper right')
+    return save_figure(fig, png, title)
+
+
+def save_figure(fig, png: str | Path, title: str = '') -> Path:
+    """Title, lay out, write ``fig`` to the PNG ``png`` (creating its folder), close it."""
+    import matplotlib.pyplot as plt
+
+    png = Path(png)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

@@ -19,7 +19,7 @@ from rlfj_control.core.law import BaselineLaw, ModelDerivativeLaw, make_law
 from rlfj_control.core.model import model_from_params
 from rlfj_control.nodes.wire import CONTROLLER_STATE
 
-from .figures import jsonable
+from .figures import jsonable, save_figure
 from .recording import AnalysisError, Params, Recording
 
 TOLERANCE = 1e-9   # relative slack of "inside the envelope" (rounding of the recorded values)
@@ -236,11 +236,11 @@ def check_guarantee(rec: Recording, params: Params) -> GuaranteeReport:
         report.notes.append('windup limits are set: the soft-limited virtual controls have no '
                             'feedback/feedforward split, (3.18) not checked')
         return report
-    report.assumption, report.plant_in_box = _assumption(rec, params, law, residual)
+    report.assumption, report.plant_in_box = _assumption(rec, params, law)
     return report
 
 
-def _assumption(rec: Recording, params: Params, law, residual: bool):
+def _assumption(rec: Recording, params: Params, law):
     """Fractions of samples where each inequality of (3.18) held, and the box check."""
     from rlfj_sim.plant import Disturbances
 
@@ -251,12 +251,7 @@ def _assumption(rec: Recording, params: Params, law, residual: bool):
                         pp['T_m_amplitude_Nm'], pp['T_m_frequency_rad_s'])
     d = np.array([dist(tk, len(rec.joints)) for tk in r.t])        # (N, 3, n): T_L, T_m1, T_m2
     T_L, T_m = d[:, 0], np.moveaxis(d[:, 1:], 1, 0)
-    fb = None
-    if residual:
-        gn = law.gains
-        fb = g.Feedback(gn.k_L, gn.k_eta, gn.k_pi, gn.eps_L, gn.eps_eta, gn.eps_pi,
-                        law.kTL, law.sigma, law.slope_max)
-    held = g.assumption_holds(true, r, T_L, T_m, fb)
+    held = g.assumption_holds(true, r, T_L, T_m, law)
     tf = math.inf if rec.fault_time is None else rec.fault_time
     before, after = r.t < tf, r.t >= tf
     out = {}
@@ -291,12 +286,7 @@ def write_guarantee(report: GuaranteeReport, png: str | Path, title: str = '') -
     ax2.legend(fontsize=7)
     for ax in (ax1, ax2):
         ax.grid(True, lw=0.3)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
+    save_figure(fig, png, title)
     js = png.with_suffix('.json')
     js.write_text(json.dumps(jsonable(asdict(report))))
     return png, js

@@ -23,7 +23,7 @@ Two parts:
     error system keeps its form with w replaced by the residual, which is what v must
     dominate: w_L - 1/2 K_bar_T (u_L - u_L_fb), w_eta_i - (u_eta_i - u_eta_i_fb),
     w_pi_i - (u_mi - u_mi_fb), where *_fb is the feedback part (reconstructed from the recorded
-    y, rho, gamma_2 and the gains: :func:`feedback_parts`).
+    y, rho, gamma_2 with the law's own robust term: :func:`feedback_parts`).
 
   The torque the plant applies, tau_i (clipped at the limit, zero while failed), enters
   (3.13) instead of u_mi: J_i dPi_i/dt = w_pi_i - eta_i - tau_i. So the Pi_i residual is
@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bounds import ModelBounds
+from .law import ModelDerivativeLaw, RobustLaw
 
 
 @dataclass(frozen=True)
@@ -157,42 +158,18 @@ class Recorded:
     gamma_2: np.ndarray
 
 
-@dataclass(frozen=True)
-class Feedback:
-    """What the law's feedback part k gamma_2 y + v(y, rho) is made of (ModelDerivativeLaw).
-
-    v(y) = y rho^2 / (rho ||y||_m + eps + rho^2 / s) with ||.||_m of (3.45) (s = 0: no cap).
-    """
-
-    k_L: float
-    k_eta: tuple
-    k_pi: tuple
-    eps_L: float
-    eps_eta: tuple
-    eps_pi: tuple
-    kbar_TL: float
-    sigma: float
-    slope_max: tuple
-
-
-def _v(y: np.ndarray, rho: np.ndarray, eps: float, s: float, sigma: float) -> np.ndarray:
-    """The robust term y rho^2 / (rho ||y||_m + eps + rho^2 / s), y (N, n), rho (N,)."""
-    nm = np.sqrt(np.sum(y * y, axis=-1) + sigma) - math.sqrt(sigma)
-    den = rho * nm + eps + (rho * rho / s if s > 0.0 else 0.0)
-    return y * (rho * rho / den)[:, None]
-
-
-def feedback_parts(fb: Feedback, rec: Recorded):
-    """(u_L_fb (N, n), u_eta_fb (2, N, n), u_m_fb (2, N, n)) of the 'residual' law (3.15)."""
-    g2 = rec.gamma_2[:, None]
-    s_L, s_eta, s_pi = fb.slope_max
-    uL = (fb.k_L * g2 * rec.r_L
-          + 2.0 * _v(rec.r_L, rec.rho_L, fb.eps_L, s_L, fb.sigma)) / fb.kbar_TL
-    ue = np.stack([fb.k_eta[i] * g2 * rec.eta[i]
-                   + _v(rec.eta[i], rec.rho_eta[i], fb.eps_eta[i], s_eta, fb.sigma)
+def feedback_parts(law: ModelDerivativeLaw, rec: Recorded):
+    """(u_L_fb (N, n), u_eta_fb (2, N, n), u_m_fb (2, N, n)): the feedback parts
+    k gamma_2 y + v(y, rho) of the 'residual' law's u_L, u_eta_i, u_mi (3.15), from the recorded
+    y, rho, gamma_2 with the law's own robust term (its slope cap and smooth norm included)."""
+    g, g2 = law.gains, rec.gamma_2[:, None]
+    s_L, s_eta, s_pi = law.slope_max
+    uL = (g.k_L * g2 * rec.r_L + 2.0 * law._robust(rec.r_L, rec.rho_L, g.eps_L, s_L)) / law.kTL
+    ue = np.stack([g.k_eta[i] * g2 * rec.eta[i]
+                   + law._robust(rec.eta[i], rec.rho_eta[i], g.eps_eta[i], s_eta)
                    for i in (0, 1)])
-    um = np.stack([fb.k_pi[i] * g2 * rec.Pi[i]
-                   + _v(rec.Pi[i], rec.rho_pi[i], fb.eps_pi[i], s_pi, fb.sigma)
+    um = np.stack([g.k_pi[i] * g2 * rec.Pi[i]
+                   + law._robust(rec.Pi[i], rec.rho_pi[i], g.eps_pi[i], s_pi)
                    for i in (0, 1)])
     return uL, ue, um
 
@@ -222,28 +199,30 @@ def w_terms(model, rec: Recorded, T_L: np.ndarray, T_m: np.ndarray):
     return w_L, w_eta, w_pi
 
 
-def residuals(model, rec: Recorded, T_L: np.ndarray, T_m: np.ndarray,
-              feedback: Feedback | None):
-    """What v_L, v_eta_i, v_pi_i must dominate at every sample (module docstring).
+def residuals(model, rec: Recorded, T_L: np.ndarray, T_m: np.ndarray, law):
+    """What v_L, v_eta_i, v_pi_i of ``law`` must dominate at every sample (module docstring).
 
-    ``feedback`` None: the 'paper' law (u is all feedback); else the 'residual' law.
+    RobustLaw: the 'paper' case (u is all feedback); ModelDerivativeLaw: the 'residual' case.
     Returns w_L (N, n), w_eta (2, N, n), w_pi (2, N, n).
     """
     w_L, w_eta, w_pi = w_terms(model, rec, T_L, T_m)
-    if feedback is None:
+    if isinstance(law, ModelDerivativeLaw):
+        uL_fb, ue_fb, um_fb = feedback_parts(law, rec)
+    elif isinstance(law, RobustLaw):
         uL_fb, ue_fb, um_fb = rec.u_L, rec.u_eta, rec.u_m
     else:
-        uL_fb, ue_fb, um_fb = feedback_parts(feedback, rec)
+        raise TypeError(f'{type(law).__name__} has no guarantee (Theorem 3.1 is about the '
+                        'robust law)')
     KT = model.act1.K_bar + model.act2.K_bar
     return (w_L - 0.5 * KT * (rec.u_L - uL_fb), w_eta - (rec.u_eta - ue_fb),
             w_pi - rec.tau + um_fb)
 
 
 def assumption_holds(model, rec: Recorded, T_L: np.ndarray, T_m: np.ndarray,
-                     feedback: Feedback | None) -> dict[str, np.ndarray]:
+                     law) -> dict[str, np.ndarray]:
     """Per sample, whether each inequality of (3.18) held: {'rho_L': (N,) bool, 'rho_eta_1',
     'rho_eta_2', 'rho_pi_1', 'rho_pi_2'}, plus the norms ('w_L', 'w_eta_1', ...) (N,)."""
-    w_L, w_eta, w_pi = residuals(model, rec, T_L, T_m, feedback)
+    w_L, w_eta, w_pi = residuals(model, rec, T_L, T_m, law)
     out = {}
     norms = {'L': (np.linalg.norm(w_L, axis=-1), rec.rho_L)}
     for i in (0, 1):
