@@ -179,3 +179,13 @@ def test_two_link_regressor_and_energy(convention):
         k4 = rhs(x + dt * k3)
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     assert abs(energy(x) - e0) < 1e-6 * (1 + abs(e0))
+
+
+def test_sampled_check_command_prints_rates_and_names_a_bad_file(capsys, tmp_path):
+    from rlfj_control.core.sampled import main
+    assert main([str(CONFIG / 'paper.yaml')]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith('L ') and 'warning:' in out
+    assert main([str(tmp_path / 'missing.yaml')]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count('\n') == 0 and 'missing.yaml' in err

@@ -157,18 +157,30 @@ def sampled_data_warnings(p: Mapping) -> list[str]:
     return warnings
 
 
-def main() -> None:
+def main(argv=None) -> int:
     """Print the check for a params file: python -m rlfj_control.core.sampled FILE."""
+    import argparse
     import sys
     from .config import node_params
-    p = node_params(sys.argv[1], 'controller')
+    from .params import ParameterError
+    ap = argparse.ArgumentParser(prog='python -m rlfj_control.core.sampled',
+                                 description='boundary-layer rates of each robust term of the '
+                                             "controller against its sample period")
+    ap.add_argument('params_file', help='ROS 2 params file (config/*.yaml)')
+    args = ap.parse_args(argv)
+    try:
+        p = node_params(args.params_file, 'controller')
+    except ParameterError as exc:
+        print(f'sampled: {exc}', file=sys.stderr)
+        return 2
     for level, r in level_rates(p).items():
         if level != '_':
             print(f"{level:6s} rho {r['rho']:10.4g} slope {r['slope']:10.4g} "
                   f"lambda nominal {r['nominal']:10.4g} /s, worst corner {r['worst']:10.4g} /s")
     for w in sampled_data_warnings(p):
         print('warning:', w)
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())
