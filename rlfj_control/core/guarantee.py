@@ -30,6 +30,9 @@ Two parts:
   w_pi_i - tau_i + u_mi_fb in both cases; saturation and a failed actuator show as (3.18)
   failing for rho_pi_i, which is right: the theorem does not cover them.
 
+  The rho's compared are the recorded ones, i.e. the law's own values (with the smooth norms
+  (3.45) where the law uses them: rho_s >= rho (3.47)).
+
   Evaluation: w_eta_i and w_pi_i need u_L_dot and u_eta_i_dot along the true trajectory, which
   are taken as central differences of the recorded u_L, u_eta_i (both are functions of the
   state, continuous along it, Remark 3.1). w_L uses the identity (3.3),
