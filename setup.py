@@ -29,6 +29,8 @@ setup(
             'bringup = rlfj_control.bringup:main',
             'simulate = rlfj_sim.offline:main',
             'bag_reindex = rlfj_control.bag.reindex:main',
+            'analyze = rlfj_control.analysis.cli:analyze_main',
+            'compare = rlfj_control.analysis.cli:compare_main',
         ],
     },
 )
