@@ -2,67 +2,95 @@
 
 Runs the same :class:`~rlfj_sim.plant.Plant` and :func:`~rlfj_control.core.law.make_law` law in
 the same order as the lockstep ROS loop (apply due faults, sample the state, compute the law,
-hold the command for one period), so the two agree to rounding.
+hold the command for one period), so the two agree to rounding. :func:`lockstep` is that loop;
+:func:`simulate` records it, and the batch simulator (:mod:`rlfj_sim.batch`) runs it over a
+batch of plants and gains at once.
 """
 from __future__ import annotations
 
 import argparse
 import sys
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
 from rlfj_control.core.config import node_params
-from rlfj_control.core.law import make_law
+from rlfj_control.core.law import Gains, LawOutput, make_law
 from rlfj_control.core.metrics import format_summary, scenario_summary
 from rlfj_control.core.params import ParameterError
 from rlfj_control.core.timebase import from_ns, to_ns
 
 from .plant import FaultAction, Plant
 
+Observer = Callable[[int, Plant, LawOutput], None]
+
 
 @dataclass
 class Trace:
-    """A run, one row per sample k (t = k dt, k = 0..N)."""
+    """A run, one row per sample k (t = k dt, k = 0..N); a batch run has the batch axes ...
+    after the sample axis."""
 
     joints: list
     t: np.ndarray          # (N+1,) [s]
-    x: np.ndarray          # (N+1, 6n): q, dq, q_m1, dq_m1, q_m2, dq_m2
-    applied: np.ndarray    # (N+1, 2, n): torque applied over the period ending at t_k [N m]
-    command: np.ndarray    # (N+1, 2, n): u_m1, u_m2 answering sample k [N m]
-    e_L: np.ndarray        # (N+1, n) [rad]
+    x: np.ndarray          # (N+1, ..., 6n): q, dq, q_m1, dq_m1, q_m2, dq_m2
+    applied: np.ndarray    # (N+1, ..., 2, n): torque applied over the period ending at t_k [N m]
+    command: np.ndarray    # (N+1, ..., 2, n): u_m1, u_m2 answering sample k [N m]
+    e_L: np.ndarray        # (N+1, ..., n) [rad]
     faults: list = field(default_factory=list)   # FaultAction, as applied
 
     def q(self) -> np.ndarray:
         n = len(self.joints)
-        return self.x[:, :n]
+        return self.x[..., :n]
 
 
-def simulate(plant_params: Mapping, controller_params: Mapping,
-             faults: Sequence[FaultAction] = ()) -> Trace:
-    """Run ``plant_params['duration_s']`` of simulated time in lockstep."""
-    plant = Plant.from_params(plant_params)
-    law = make_law(controller_params)
-    for f in faults:
-        plant.request_fault(f)
-    n = plant.n
-    steps = int(round(plant_params['duration_s'] / plant.dt))
-    t = np.empty(steps + 1)
-    x = np.empty((steps + 1, 6 * n))
-    applied = np.empty((steps + 1, 2, n))
-    command = np.empty((steps + 1, 2, n))
-    e_L = np.empty((steps + 1, n))
+def lockstep(plant: Plant, law, steps: int, observe: Observer) -> list[FaultAction]:
+    """Samples k = 0..steps in the order of the lockstep ROS loop: apply the faults due,
+    sample the state, compute the law at the time as stamped on the wire, ``observe(k, plant,
+    out)``, hold the command for one period. Returns the faults as applied."""
     applied_faults = []
     for k in range(steps + 1):
         applied_faults += plant.apply_due_faults()
-        t[k], x[k] = plant.t, plant.x
-        applied[k] = plant.applied
-        out = law.step(from_ns(to_ns(plant.t)), *plant.blocks())   # as stamped on the wire
-        command[k] = out.u_m
-        e_L[k] = out.e_L
+        out = law.step(from_ns(to_ns(plant.t)), *plant.blocks())
+        observe(k, plant, out)
         if k < steps:
             plant.step(out.u_m[0], out.u_m[1])
+    return applied_faults
+
+
+def setup(plant_params: Mapping, controller_params: Mapping, faults: Sequence[FaultAction] = (),
+          gains: Gains | None = None, batch_shape: tuple = ()):
+    """(plant, law, steps) of a run: the plant of ``plant_params`` (model parameters may be
+    arrays (..., n) of a batch of plants), the law of ``controller_params`` (``gains`` may
+    replace its gains and epsilons by a batch), the state broadcast to ``batch_shape``."""
+    plant = Plant.from_params(plant_params, batch_shape)
+    law = make_law(controller_params, gains)
+    for f in faults:
+        plant.request_fault(f)
+    return plant, law, int(round(plant_params['duration_s'] / plant.dt))
+
+
+def simulate(plant_params: Mapping, controller_params: Mapping,
+             faults: Sequence[FaultAction] = (), gains: Gains | None = None,
+             batch_shape: tuple = ()) -> Trace:
+    """Run ``plant_params['duration_s']`` of simulated time in lockstep and record it (one run,
+    or a batch: see :func:`setup`)."""
+    plant, law, steps = setup(plant_params, controller_params, faults, gains, batch_shape)
+    shape = plant.x.shape[:-1]
+    n = plant.n
+    t = np.empty(steps + 1)
+    x = np.empty((steps + 1, *shape, 6 * n))
+    applied = np.empty((steps + 1, *shape, 2, n))
+    command = np.empty((steps + 1, *shape, 2, n))
+    e_L = np.empty((steps + 1, *shape, n))
+
+    def record(k, plant, out):
+        t[k], x[k] = plant.t, plant.x
+        applied[k] = np.stack(plant.applied, axis=-2)
+        command[k] = np.stack(out.u_m, axis=-2)
+        e_L[k] = out.e_L
+
+    applied_faults = lockstep(plant, law, steps, record)
     return Trace(list(plant_params['joints']), t, x, applied, command, e_L, applied_faults)
 
 

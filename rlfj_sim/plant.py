@@ -1,7 +1,9 @@
 """The simulated plant: the model (2.1)-(2.3) under sampled, limited, fault-masked torques.
 
-ROS-free; the plant node and the offline simulator both drive this class, so a lockstep ROS run
-and an offline run apply the same arithmetic in the same order.
+ROS-free; the plant node, the offline simulator and the batch simulator all drive this class, so
+a lockstep ROS run and an offline run apply the same arithmetic in the same order. A batch of
+plants is this class with model parameters (..., n) and a state (..., 6 n) (leading batch axes,
+see :mod:`rlfj_control.core.model`); one plant is the batch of none.
 """
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from typing import Mapping
 
 import numpy as np
 
-from rlfj_control.core.model import RLFJModel, initial_state, model_from_params
+from rlfj_control.core.model import RLFJModel, initial_state, model_from_params, split_state
 
 from .integrators import rk4_step
 
@@ -47,6 +49,8 @@ class Plant:
 
     Applied torque of actuator i is the command clipped to +/- its limit, and zero while the
     actuator is failed (power loss: no torque, the rotor turns freely under (2.2)-(2.3)).
+    ``x0`` (..., 6 n) may carry leading batch axes (a batch of plants stepped at once); faults
+    and disturbances are common to the batch.
     """
 
     def __init__(self, model: RLFJModel, dt: float, substeps: int, torque_limit,
@@ -60,17 +64,21 @@ class Plant:
         self.x = np.array(x0, dtype=float)
         self.k = 0
         self.failed = np.zeros((2, self.n), dtype=bool)     # failed[i, j]: actuator i+1, joint j
-        self.applied = (np.zeros(self.n), np.zeros(self.n))  # torque held over the last step
+        zero = np.zeros(self.x.shape[:-1] + (self.n,))
+        self.applied = (zero, zero)                         # torque held over the last step
         self._pending: list[FaultAction] = []
 
     @classmethod
-    def from_params(cls, p: Mapping) -> 'Plant':
-        """Build from a validated plant parameter set (params.PLANT_PARAMS)."""
+    def from_params(cls, p: Mapping, batch_shape: tuple = ()) -> 'Plant':
+        """Build from a validated plant parameter set (params.PLANT_PARAMS); the model
+        parameters may be arrays (..., n) of a batch of plants, and ``batch_shape`` the shape the
+        initial state is broadcast to (every plant starts at ``q0_rad``, ``dq0_rad_s``)."""
         model = model_from_params(p)
         dist = Disturbances(p['T_L_amplitude_Nm'], p['T_L_frequency_rad_s'],
                             p['T_m_amplitude_Nm'], p['T_m_frequency_rad_s'])
-        return cls(model, p['dt_s'], p['substeps'], p['torque_limit_Nm'], dist,
-                   initial_state(model, p['q0_rad'], p['dq0_rad_s']))
+        x0 = initial_state(model, p['q0_rad'], p['dq0_rad_s'])
+        x0 = np.broadcast_to(x0, tuple(batch_shape) + x0.shape[-1:])
+        return cls(model, p['dt_s'], p['substeps'], p['torque_limit_Nm'], dist, x0)
 
     @property
     def t(self) -> float:
@@ -78,8 +86,8 @@ class Plant:
         return self.k * self.dt
 
     def blocks(self):
-        """(q, dq, q_m1, dq_m1, q_m2, dq_m2), views of the state."""
-        return tuple(self.x.reshape(6, self.n))
+        """(q, dq, q_m1, dq_m1, q_m2, dq_m2), views of the state, each (..., n)."""
+        return split_state(self.x, self.n)
 
     def request_fault(self, action: 'FaultAction') -> None:
         """Fail (or restore) an actuator from the first step at or after ``action.at_time``

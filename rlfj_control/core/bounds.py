@@ -6,7 +6,8 @@ value lies in nominal * [1 - u, 1 + u] (the paper's Section V uses u = 0.5). Fro
 constants of (2.5), (2.7), (2.9)-(2.11) follow, and each rho is built as Section III-D outlines:
 the triangle inequality over the terms of w_L (3.4), w_eta_i (3.10) and w_pi_i (3.14), each term
 bounded by the box and the measured q, dq, q_mi, dq_mi; the link acceleration inside w_pi_i is
-bounded through (3.42)-(3.43).
+bounded through (3.42)-(3.43). The measured states may carry leading batch axes (..., n), with
+norms over the last axis: each rho is then an array of the batch shape.
 """
 from __future__ import annotations
 
@@ -106,7 +107,7 @@ def rho_L(b: ModelBounds, q: np.ndarray, link_acc_ref: np.ndarray, nrm: Norm) ->
 
     ``link_acc_ref`` is ddq_d + alpha de_L.
     """
-    n = q.size
+    n = q.shape[-1]
     return (b.m_U * nrm(link_acc_ref) + nrm(b.gravity_bound(q))
             + b.T_L_bound * math.sqrt(n))
 
@@ -128,7 +129,7 @@ def rho_pi(b: ModelBounds, i: int, q: np.ndarray, dq_m: np.ndarray, z: tuple,
     J_i Gamma_i^-1 ddq with ddq bounded through (3.42)-(3.43):
     ||ddq|| <= (||K_bar_1 z_1|| + ||K_bar_2 z_2|| + ||G|| + ||T_L||) / m_L.
     """
-    n = q.size
+    n = q.shape[-1]
     acc_bound = (nrm(b.kbar_U[0] * z[0]) + nrm(b.kbar_U[1] * z[1])
                  + nrm(b.gravity_bound(q)) + b.T_L_bound * math.sqrt(n)) / b.m_L   # (3.43)
     j_over_gamma = float(np.max(b.j_U[i] / b.gamma[i]))
@@ -235,7 +236,14 @@ def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.nd
     """Smooth upper bound of ||(M - M_hat) a + (V_m - V_m_hat) v + G - G_hat|| at P points.
 
     ``|| sqrt(Y^2 + sigma) delta ||`` with the smooth |.| and the smooth norm ||.||_s (3.45).
+    Points (..., n). The product with delta is summed term by term: elementwise, so each point's
+    value does not depend on the batch around it (a stacked ``@`` loops per point and is slow;
+    one BLAS product over all points may round a row differently by its position).
     """
     Y = links.regressor_b(q, dq, v, a)
-    per_joint = np.sqrt(Y * Y + sigma) @ rb.delta_theta
+    abs_Y = np.sqrt(Y * Y + sigma)
+    delta = rb.delta_theta
+    per_joint = abs_Y[..., 0] * delta[0]
+    for k in range(1, delta.size):
+        per_joint = per_joint + abs_Y[..., k] * delta[k]
     return np.sqrt(np.sum(per_joint * per_joint, axis=-1) + sigma)

@@ -2,7 +2,14 @@
 
 One call of :meth:`RobustLaw.step` maps one measured sample (t, q, dq, q_m1, dq_m1, q_m2, dq_m2)
 to the two torque commands u_m1, u_m2 and every internal quantity the paper names. The ROS
-controller node, the offline simulator and the tests all call this same method.
+controller node, the offline simulator, the batch simulator and the tests all call this same
+method.
+
+Batches: the measured states may carry leading batch axes (..., n), and the gains and epsilons
+(:class:`Gains`) may be arrays of a batch shape G (scalars) or G + (2,) (per actuator) that
+broadcasts against them; every output then carries the batch axes (the scalars rho_L, gamma_2,
+||x|| become arrays of the batch shape). One sample with the gains of a params file is the
+batch of none: :mod:`rlfj_sim.batch` sweeps candidates x plants through the same arithmetic.
 """
 from __future__ import annotations
 
@@ -14,13 +21,16 @@ import numpy as np
 
 from . import bounds as bnd
 from .model import model_from_params
-from .norms import euclid, smooth_m, smooth_s
 from .trajectory import Sinusoid
 
 
 @dataclass(frozen=True)
 class Gains:
-    """Gains and epsilons of (3.2), (3.15), (3.17); index 0/1 is actuator 1/2."""
+    """Gains and epsilons of (3.2), (3.15), (3.17); index 0/1 is actuator 1/2 (last axis).
+
+    Floats and pairs for one controller; for a batch, arrays of a batch shape G (alpha, k_L,
+    eps_L) and G + (2,) (k_eta, k_pi, eps_eta, eps_pi).
+    """
 
     alpha: float
     k_L: float
@@ -30,12 +40,48 @@ class Gains:
     eps_eta: tuple
     eps_pi: tuple
 
+    NAMES = ('alpha_per_s', 'k_L', 'k_eta', 'k_pi', 'eps_L', 'eps_eta', 'eps_pi')
+
+    def values(self) -> tuple:
+        """The fields in the order of :attr:`NAMES` (the parameter names)."""
+        return (self.alpha, self.k_L, self.k_eta, self.k_pi, self.eps_L, self.eps_eta,
+                self.eps_pi)
+
 
 def gains_from_params(p: Mapping) -> Gains:
     """The gains and epsilons of a validated controller parameter set."""
     return Gains(alpha=p['alpha_per_s'], k_L=p['k_L'], k_eta=tuple(p['k_eta']),
                  k_pi=tuple(p['k_pi']), eps_L=p['eps_L'], eps_eta=tuple(p['eps_eta']),
                  eps_pi=tuple(p['eps_pi']))
+
+
+def _per_joint(x):
+    """A gain of batch shape G as G + (1,), so that it scales vectors (..., n); a scalar as is."""
+    return x if np.ndim(x) == 0 else np.asarray(x, float)[..., None]
+
+
+def _sumsq(y):
+    """y^T y over the last axis: a float for one vector, an array (...) for a batch."""
+    return float(np.dot(y, y)) if y.ndim == 1 else np.einsum('...i,...i->...', y, y)
+
+
+def _norms(smooth: bool, sigma: float):
+    """(||.||_s, ||.||_m) over the last axis: the smooth norms (3.45), or Euclidean twice.
+
+    ``** 0.5`` is sqrt for floats and arrays alike (both correctly rounded).
+    """
+    if not smooth:
+        def euclid(y):
+            return _sumsq(y) ** 0.5
+        return euclid, euclid
+    root = math.sqrt(sigma)
+
+    def norm_s(y):
+        return (_sumsq(y) + sigma) ** 0.5                 # ||y||_s >= ||y|| (3.46)
+
+    def norm_m(y):
+        return (_sumsq(y) + sigma) ** 0.5 - root          # ||y||_m <= ||y|| (3.46)
+    return norm_s, norm_m
 
 
 def trajectory_from_params(p: Mapping) -> Sinusoid:
@@ -56,11 +102,13 @@ def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
     Row 0 is the centre (t, q, dq); rows 1 and 2 step +/- h along the state velocity
     (1, dq, ddq), so (f[1] - f[2]) / 2h is df/dt; with ``with_jacobian``, rows 3 + 2j and
     4 + 2j step dq_j by +/- d, for df/d(dq_j). ``q``, ``dq``, ``ddq`` may carry leading batch
-    axes (..., n); ``t`` is a scalar or (..., 1). Shapes: T (m, ..., 1), Q and DQ (m, ..., n).
+    axes (..., n); ``t`` is a scalar or an array that broadcasts against (..., 1). Shapes: Q
+    and DQ (m, ..., n); T (m, 1, ..., 1) (or t's shape): the times are common to the batch, so
+    q_d(T) is evaluated once per stencil point, not once per batch element.
     """
     n = q.shape[-1]
     m = 3 + 2 * n if with_jacobian else 3
-    T = np.empty((m, *q.shape[:-1], 1))
+    T = np.empty((m,) + np.broadcast_shapes(np.shape(t), (1,) * q.ndim))
     Q = np.empty((m, *q.shape))
     DQ = np.empty((m, *q.shape))
     T[:] = t
@@ -104,8 +152,9 @@ def _robust_term(y: np.ndarray, rho_s: float, rho_m: float, ny_m: float, eps: fl
     """y rho_s^2 / (rho_m ||y||_m + eps): the form of v_L, v_eta_i, v_pi_i (3.17), (3.44).
 
     With Euclidean norms rho_s = rho_m = rho and ||y||_m = ||y||, which is (3.17) itself.
+    y (..., n); rho_s, rho_m, ny_m, eps scalars or arrays (...).
     """
-    return y * (rho_s * rho_s / (rho_m * ny_m + eps))
+    return y * _per_joint(rho_s * rho_s / (rho_m * ny_m + eps))
 
 
 class RobustLaw:
@@ -122,18 +171,22 @@ class RobustLaw:
         self.gains = gains
         self.trajectory = trajectory
         self.smooth_norms = smooth_norms
-        if smooth_norms:
-            self._norm_s, self._norm_m = smooth_s(sigma), smooth_m(sigma)
-        else:
-            self._norm_s = self._norm_m = euclid
+        self._norm_s, self._norm_m = _norms(smooth_norms, sigma)
         self._inv_gamma = (1.0 / nominal.act1.gamma, 1.0 / nominal.act2.gamma)
+        # gains as factors of (..., n) vectors; epsilons of batch shape G, per actuator
+        self._alpha, self._k_L = _per_joint(gains.alpha), _per_joint(gains.k_L)
+        self._k_eta = [_per_joint(np.asarray(gains.k_eta, float)[..., i]) for i in (0, 1)]
+        self._k_pi = [_per_joint(np.asarray(gains.k_pi, float)[..., i]) for i in (0, 1)]
+        self._eps_eta = [np.asarray(gains.eps_eta, float)[..., i] for i in (0, 1)]
+        self._eps_pi = [np.asarray(gains.eps_pi, float)[..., i] for i in (0, 1)]
 
     @classmethod
-    def from_params(cls, p: Mapping) -> 'RobustLaw':
-        """Build from a validated controller parameter set (params.CONTROLLER_PARAMS)."""
+    def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'RobustLaw':
+        """Build from a validated controller parameter set (params.CONTROLLER_PARAMS);
+        ``gains`` (e.g. a batch) replaces the gains and epsilons of ``p``."""
         nominal = model_from_params(p)
         bounds = bounds_from_params(nominal, p)
-        gains = gains_from_params(p)
+        gains = gains or gains_from_params(p)
         traj = trajectory_from_params(p)
         return cls(nominal, bounds, gains, traj, p['smooth_norms'], p['sigma'])
 
@@ -142,8 +195,8 @@ class RobustLaw:
         if self.smooth_norms:
             rho_s, rho_m = rho_fn(self._norm_s), rho_fn(self._norm_m)
             return _robust_term(y, rho_s, rho_m, self._norm_m(y), eps), rho_s
-        rho = rho_fn(euclid)
-        return _robust_term(y, rho, rho, euclid(y), eps), rho
+        rho = rho_fn(self._norm_s)
+        return _robust_term(y, rho, rho, self._norm_s(y), eps), rho
 
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample of the law at time t [s] from measured link and rotor states."""
@@ -151,30 +204,30 @@ class RobustLaw:
         q_d, dq_d, ddq_d, _ = self.trajectory(t)
         e_L = q_d - q                                                     # (3.1)
         de_L = dq_d - dq
-        r_L = g.alpha * e_L + de_L                                        # (3.2)
+        r_L = self._alpha * e_L + de_L                                    # (3.2)
         z = (q_m1 - q * self._inv_gamma[0], q_m2 - q * self._inv_gamma[1])          # (3.5)
         dz = (dq_m1 - dq * self._inv_gamma[0], dq_m2 - dq * self._inv_gamma[1])
         dq_m = (dq_m1, dq_m2)
         gamma_2 = b.gamma_2                                               # (3.16)
 
-        acc_ref = ddq_d + g.alpha * de_L
+        acc_ref = ddq_d + self._alpha * de_L
         v_L, rho_L = self._term(r_L, lambda nrm: bnd.rho_L(b, q, acc_ref, nrm), g.eps_L)
-        u_L = (g.k_L * gamma_2 * r_L + 2.0 * v_L) / b.kbar_TL            # (3.15), (3.17)
+        u_L = (self._k_L * gamma_2 * r_L + 2.0 * v_L) / b.kbar_TL        # (3.15), (3.17)
 
         eta, u_eta, Pi, u_m, rho_eta, rho_pi = [], [], [], [], [], []
         for i in (0, 1):
             eta_i = 0.5 * u_L - z[i]                                      # (3.7)
             v_eta, rho_e = self._term(eta_i, lambda nrm: bnd.rho_eta(b, i, r_L, nrm),
-                                      g.eps_eta[i])
-            u_eta_i = g.k_eta[i] * gamma_2 * eta_i + v_eta                # (3.15)
+                                      self._eps_eta[i])
+            u_eta_i = self._k_eta[i] * gamma_2 * eta_i + v_eta            # (3.15)
             Pi_i = u_eta_i - dz[i]                                        # (3.11)
             v_pi, rho_p = self._term(
-                Pi_i, lambda nrm: bnd.rho_pi(b, i, q, dq_m[i], z, eta_i, nrm), g.eps_pi[i])
-            u_m_i = g.k_pi[i] * gamma_2 * Pi_i + v_pi                     # (3.15)
+                Pi_i, lambda nrm: bnd.rho_pi(b, i, q, dq_m[i], z, eta_i, nrm), self._eps_pi[i])
+            u_m_i = self._k_pi[i] * gamma_2 * Pi_i + v_pi                 # (3.15)
             eta.append(eta_i), u_eta.append(u_eta_i), Pi.append(Pi_i), u_m.append(u_m_i)
             rho_eta.append(rho_e), rho_pi.append(rho_p)
 
-        x_norm = math.sqrt(float(r_L @ r_L + sum(e @ e for e in eta) + sum(p @ p for p in Pi)))
+        x_norm = (_sumsq(r_L) + sum(_sumsq(e) for e in eta) + sum(_sumsq(p) for p in Pi)) ** 0.5
         return LawOutput(q_d, dq_d, e_L, de_L, r_L, u_L, tuple(eta), tuple(u_eta), tuple(Pi),
                          tuple(u_m), rho_L, tuple(rho_eta), tuple(rho_pi), gamma_2, x_norm)
 
@@ -253,6 +306,11 @@ class ModelDerivativeLaw:
       over T; the torque stays within the limit. A rebuild of the law (a parameter change)
       starts a new blend from the state of that moment: a bumpless transfer.
       ``LawOutput.e_L`` is always q_d - q against the paper's q_d.
+
+    Shapes: one sample's states are (..., n) with any leading batch axes (none for one run);
+    per-actuator quantities (..., 2, n) (actuator axis before the joint axis); the stencil
+    points of the derivatives go in front, (m, ..., n), so that one numpy call evaluates every
+    point of every batch element, and gains of batch shape G broadcast from the right.
     """
 
     FD_STEP_S = 2e-5        # central-difference step along the state velocity [s]
@@ -290,10 +348,13 @@ class ModelDerivativeLaw:
         self.J_U = np.stack(rb.J_U)
         self.gamma_2 = bounds.gamma_2                                     # (3.16)
         self.kTL = bounds.kbar_TL
-        self.k_eta = np.asarray(gains.k_eta, float)[:, None]               # (2, 1)
-        self.k_pi = np.asarray(gains.k_pi, float)[:, None]
-        self.eps_eta = np.asarray(gains.eps_eta, float)[:, None]
-        self.eps_pi = np.asarray(gains.eps_pi, float)[:, None]
+        self.alpha = _per_joint(gains.alpha)                              # G (+ (1,))
+        self.k_L = _per_joint(gains.k_L)
+        self.eps_L = gains.eps_L                                          # G
+        self.k_eta = np.asarray(gains.k_eta, float)[..., None]             # G + (2, 1)
+        self.k_pi = np.asarray(gains.k_pi, float)[..., None]
+        self.eps_eta = np.asarray(gains.eps_eta, float)                    # G + (2,)
+        self.eps_pi = np.asarray(gains.eps_pi, float)
         self.sqrt_n = math.sqrt(self.n)
         self._root_sigma = math.sqrt(sigma)
         self._acc_residual = 0.0
@@ -304,19 +365,21 @@ class ModelDerivativeLaw:
         self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
 
     @classmethod
-    def from_params(cls, p: Mapping) -> 'ModelDerivativeLaw':
-        law = cls._from_params(p)
+    def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'ModelDerivativeLaw':
+        """Build from a validated controller parameter set; ``gains`` (e.g. a batch) replaces
+        the gains and epsilons of ``p``."""
+        law = cls._from_params(p, gains)
         law.corrected = p['derivative_mode'] == 'corrected'
         law.ff_error_terms = p['feedforward_error_terms']
         return law
 
     @classmethod
-    def _from_params(cls, p: Mapping) -> 'ModelDerivativeLaw':
+    def _from_params(cls, p: Mapping, gains: Gains | None) -> 'ModelDerivativeLaw':
         nominal = model_from_params(p)
         bounds = bounds_from_params(nominal, p)
         rbounds = bnd.residual_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
                                       p['T_m_bound_Nm'])
-        gains = gains_from_params(p)
+        gains = gains or gains_from_params(p)
         traj = trajectory_from_params(p)
         return cls(nominal, bounds, rbounds, gains, traj, p['sigma'], p['startup_s'],
                    p['rho_derivative_error'], p['windup_limit_rad'], p['windup_rate_limit_rad_s'],
@@ -341,16 +404,15 @@ class ModelDerivativeLaw:
             den = den + rr / slope_max
         return y * (rr / den)[..., None]
 
-    # --- level 1: u_L(t, q, dq), P points --------------------------------------------------------
+    # --- level 1: u_L(t, q, dq) at many points --------------------------------------------------
     def _u_L(self, t, q, dq):
-        """u_L (P, n), r_L (P, n), rho_L (P,) at P points; t (P, 1)."""
-        g = self.gains
+        """u_L (..., n), r_L (..., n), rho_L (...) at the points q, dq (..., n); t (..., 1)."""
         q_d, dq_d, ddq_d = self._reference(t)
         e = q_d - q
         de = dq_d - dq
-        r = g.alpha * e + de                                                # (3.2)
-        a = ddq_d + g.alpha * de
-        v = dq_d + g.alpha * e
+        r = self.alpha * e + de                                             # (3.2)
+        a = ddq_d + self.alpha * de
+        v = dq_d + self.alpha * e
         rb = self.rbounds
         w_full = self.links.mv_b(q, dq, v, a)                               # (3.4), nominal
         if self.ff_error_terms:
@@ -361,58 +423,56 @@ class ModelDerivativeLaw:
             known = self._ns(w_full - w_hat)
         rho = (bnd.link_residual(self.links, rb, q, dq, v, a, self.sigma) + known
                + rb.T_L_bound * self.sqrt_n + rb.rel_K * self._ns(w_full))
-        v_L = self._robust(r, rho, g.eps_L, self.slope_max[0])
-        u_L = 2.0 * self.inv_KT * w_hat + (g.k_L * self.gamma_2 * r + 2.0 * v_L) / self.kTL
+        v_L = self._robust(r, rho, self.eps_L, self.slope_max[0])
+        u_L = 2.0 * self.inv_KT * w_hat + (self.k_L * self.gamma_2 * r + 2.0 * v_L) / self.kTL
         return _soft_limit(u_L, 2.0 * self.windup_limit), r, rho
 
     def _acc_hat(self, q, dq, z):
-        """Nominal link acceleration (3.42), z (2, P, n), plus the measured residual
+        """Nominal link acceleration (3.42), z (..., 2, n), plus the measured residual
         ``self._acc_residual`` (zero unless derivative_mode 'corrected')."""
-        tau = self.Kbar[0] * z[0] + self.Kbar[1] * z[1]
+        tau = self.Kbar[0] * z[..., 0, :] + self.Kbar[1] * z[..., 1, :]
         return self.links.forward_b(q, dq, tau) + self._acc_residual
 
     def _acc_error(self, q, dq, z, ddq_hat):
         """Bound on ||ddq - ddq_hat|| (3.42)-(3.43): M^-1 [(K_bar - K_bar_hat) z - T_L
         - ((M - M_hat) ddq_hat + (V_m - V_m_hat) dq + G - G_hat)], with ||M^-1|| <= 1/m_L."""
         rb = self.rbounds
-        num = (self._ns(self.dKbar[0] * z[0]) + self._ns(self.dKbar[1] * z[1])
+        num = (self._ns(self.dKbar[0] * z[..., 0, :]) + self._ns(self.dKbar[1] * z[..., 1, :])
                + rb.T_L_bound * self.sqrt_n
                + bnd.link_residual(self.links, rb, q, dq, dq, ddq_hat, self.sigma))
         return num / rb.m_L
 
-    # --- level 2: u_eta_i(t, q, dq, q_m1, q_m2), P points ------------------------------------------
+    # --- level 2: u_eta_i(t, q, dq, q_m1, q_m2) at many points ------------------------------------
     def _u_eta(self, t, q, dq, qm):
-        """u_eta (2, P, n), eta (2, P, n), and extras, at P points; qm (2, P, n)."""
-        P, n = q.shape
-        z = qm - q * self.inv_gamma[:, None, :]                              # (3.5)
+        """u_eta (..., 2, n), eta (..., 2, n), and extras, at the points q, dq (..., n), qm
+        (..., 2, n); t (..., 1)."""
+        n = q.shape[-1]
+        z = qm - q[..., None, :] * self.inv_gamma                            # (3.5)
         ddq_hat = self._acc_hat(q, dq, z)
         h, d = self.FD_STEP_S, self.FD_STEP_DQ
         # u_L at: centre, +/- h along (1, dq, ddq_hat), (+/- d along each dq_j)
         T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
-        m = T.shape[0]
-        uL_all, r_all, rho_all = self._u_L(T.reshape(m * P, 1), Q.reshape(m * P, n),
-                                           DQ.reshape(m * P, n))
-        uL_all = uL_all.reshape(m, P, n)
-        u_L, r = uL_all[0], r_all.reshape(m, P, n)[0]
+        uL_all, r_all, rho_all = self._u_L(T, Q, DQ)                         # (m, ..., n)
+        u_L, r = uL_all[0], r_all[0]
         duL = (uL_all[1] - uL_all[2]) / (2.0 * h)
-        if self.rho_derivative_error:      # ||d u_L / d dq||_F ||ddq - ddq_hat||, (P,)
+        if self.rho_derivative_error:      # ||d u_L / d dq||_F ||ddq - ddq_hat||, (...)
             jac = np.stack([(uL_all[3 + 2 * j] - uL_all[4 + 2 * j]) / (2.0 * d)
                             for j in range(n)], axis=-1)
             acc_err = self._acc_error(q, dq, z, ddq_hat)
-            deriv_err = 0.5 * np.sqrt(np.sum(jac * jac, axis=(-1, -2))) * acc_err
+            deriv_err = (0.5 * np.sqrt(np.sum(jac * jac, axis=(-1, -2))) * acc_err)[..., None]
         else:
-            acc_err = np.zeros(P)
+            acc_err = np.zeros(q.shape[:-1])
             deriv_err = 0.0
-        eta = 0.5 * u_L[None] - z                                            # (3.7)
-        rho = deriv_err + self._ns(self.dKbar[:, None, :] * r[None])             # (2, P)
+        eta = 0.5 * u_L[..., None, :] - z                                    # (3.7)
+        rho = deriv_err + self._ns(self.dKbar * r[..., None, :])             # (..., 2)
         v_eta = self._robust(eta, rho, self.eps_eta, self.slope_max[1])
-        u_eta = _soft_limit(0.5 * duL[None] + self.Kbar[:, None, :] * r[None]
-                            + self.k_eta[:, None] * self.gamma_2 * eta + v_eta,
+        u_eta = _soft_limit(0.5 * duL[..., None, :] + self.Kbar * r[..., None, :]
+                            + self.k_eta * self.gamma_2 * eta + v_eta,
                             self.windup_rate_limit)                          # (3.15)
-        return u_eta, eta, z, ddq_hat, acc_err, u_L, r, rho, rho_all.reshape(m, P)[0]
+        return u_eta, eta, z, ddq_hat, acc_err, u_L, r, rho, rho_all[0]
 
     def _reference(self, t):
-        """q_d' = q_d - e_s and its first two derivatives at the P times t (P, 1)."""
+        """q_d' = q_d - e_s and its first two derivatives at the times t (..., 1)."""
         q_d, dq_d, ddq_d, _ = self.trajectory(t)
         if self._start is None or self.startup_s <= 0.0:
             return q_d, dq_d, ddq_d
@@ -434,66 +494,73 @@ class ModelDerivativeLaw:
 
     # --- one sample ----------------------------------------------------------------------------
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
+        """One sample at time t [s]; states (..., n) with any leading batch axes."""
         n = self.n
         q = np.asarray(q, float)
         dq = np.asarray(dq, float)
-        qm = np.stack((np.asarray(q_m1, float), np.asarray(q_m2, float)))   # (2, n)
-        dqm = np.stack((np.asarray(dq_m1, float), np.asarray(dq_m2, float)))
-        z = qm - q * self.inv_gamma
+        qm = np.stack((np.asarray(q_m1, float), np.asarray(q_m2, float)), axis=-2)  # (..., 2, n)
+        dqm = np.stack((np.asarray(dq_m1, float), np.asarray(dq_m2, float)), axis=-2)
+        inv_g = self.inv_gamma
+        z = qm - q[..., None, :] * inv_g
+        dz = dqm - dq[..., None, :] * inv_g
         if self.corrected:
             self._acc_residual = 0.0
-            model_acc = self._acc_hat(q[None], dq[None], z[:, None, :])[0]
+            model_acc = self._acc_hat(q, dq, z)
             if self._prev is not None and t > self._prev[0]:
                 t1, dq1, acc1 = self._prev
                 measured = (dq - dq1) / (t - t1)          # at (t + t1) / 2
                 self._acc_residual = measured - 0.5 * (model_acc + acc1)
             self._prev = (t, dq.copy(), model_acc)
-        ddq_hat = self._acc_hat(q[None], dq[None], z[:, None, :])[0]
+        ddq_hat = self._acc_hat(q, dq, z)
         if self._t0 is None:            # first sample: the start-up reference
             self._t0 = t
             q_d0, dq_d0, ddq_d0, dddq_d0 = self.trajectory(t)
             h = self.FD_STEP_S          # model link jerk: d/dt ddq_hat along the state velocity
-            ddq_p, ddq_m = (self._acc_hat((q + sg * h * dq)[None], (dq + sg * h * ddq_hat)[None],
-                                          (z + sg * h * (dqm - dq * self.inv_gamma))[:, None, :])[0]
+            ddq_p, ddq_m = (self._acc_hat(q + sg * h * dq, dq + sg * h * ddq_hat, z + sg * h * dz)
                             for sg in (1.0, -1.0))
             self._start = (q_d0 - q, dq_d0 - dq, ddq_d0 - ddq_hat,
                            dddq_d0 - (ddq_p - ddq_m) / (2.0 * h))
         h, d = self.FD_STEP_S, self.FD_STEP_DQ
         T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
-        QM = np.tile(qm[:, None, :], (1, T.shape[0], 1))
-        QM[:, 1] += h * dqm
-        QM[:, 2] -= h * dqm
+        QM = np.empty((T.shape[0],) + qm.shape)
+        QM[:] = qm
+        QM[1] += h * dqm
+        QM[2] -= h * dqm
         u_eta_all, eta_all, _, _, acc_err, uL_all, r_all, rho_eta_all, rho_L_all = \
-            self._u_eta(T, Q, DQ, QM)
-        u_eta, eta = u_eta_all[:, 0], eta_all[:, 0]                          # (2, n)
-        du_eta = (u_eta_all[:, 1] - u_eta_all[:, 2]) / (2.0 * h)
+            self._u_eta(T, Q, DQ, QM)                                        # (m, ..., 2, n)
+        u_eta, eta = u_eta_all[0], eta_all[0]                                # (..., 2, n)
+        du_eta = (u_eta_all[1] - u_eta_all[2]) / (2.0 * h)
         if self.rho_derivative_error:
-            jac = np.stack([(u_eta_all[:, 3 + 2 * j] - u_eta_all[:, 4 + 2 * j]) / (2.0 * d)
-                            for j in range(n)], axis=-1)                      # (2, n, n)
-            jac_F = np.sqrt(np.sum(jac * jac, axis=(-1, -2)))                # (2,)
+            jac = np.stack([(u_eta_all[3 + 2 * j] - u_eta_all[4 + 2 * j]) / (2.0 * d)
+                            for j in range(n)], axis=-1)                      # (..., 2, n, n)
+            jac_F = np.sqrt(np.sum(jac * jac, axis=(-1, -2)))                # (..., 2)
         else:
-            jac_F = np.zeros(2)
-        a_err = float(acc_err[0])
-        dz = dqm - dq * self.inv_gamma
+            jac_F = 0.0
+        a_err = acc_err[0][..., None]                                        # (..., 1)
         Pi = u_eta - dz                                                      # (3.11)
-        J_over_g = self.J * self.inv_gamma
+        J_over_g = self.J * inv_g
+        ddq_hat_i = ddq_hat[..., None, :]
         w_hat_pi = (self.J * du_eta + self.B * dqm + self.gamma * self.Kbar * z + eta
-                    + J_over_g * ddq_hat[None])                              # (3.14), nominal
+                    + J_over_g * ddq_hat_i)                                  # (3.14), nominal
         rb = self.rbounds
         rho_pi = (self._ns(self.dJ * du_eta) + np.max(self.J_U, axis=1) * jac_F * a_err
                   + self._ns(self.dB * dqm) + self._ns(self.gamma * self.dKbar * z)
-                  + rb.T_m_bound * self.sqrt_n + self._ns(self.dJ * self.inv_gamma * ddq_hat)
-                  + np.max(self.J_U * self.inv_gamma, axis=1) * a_err)       # (2,)
-        v_pi = self._robust(Pi, rho_pi, self.eps_pi[:, 0], self.slope_max[2])
+                  + rb.T_m_bound * self.sqrt_n + self._ns(self.dJ * inv_g * ddq_hat_i)
+                  + np.max(self.J_U * inv_g, axis=1) * a_err)                # (..., 2)
+        v_pi = self._robust(Pi, rho_pi, self.eps_pi, self.slope_max[2])
         u_m = w_hat_pi + self.k_pi * self.gamma_2 * Pi + v_pi                 # (3.15)
         r_L = r_all[0]
         q_d, dq_d, _, _ = self.trajectory(t)
-        x_norm = math.sqrt(float(r_L @ r_L + np.sum(eta * eta) + np.sum(Pi * Pi)))
-        return LawOutput(q_d, dq_d, q_d - q, dq_d - dq, r_L, uL_all[0], (eta[0], eta[1]),
-                         (u_eta[0], u_eta[1]), (Pi[0], Pi[1]), (u_m[0], u_m[1]),
-                         float(rho_L_all[0]), (float(rho_eta_all[0, 0]),
-                                               float(rho_eta_all[1, 0])),
-                         (float(rho_pi[0]), float(rho_pi[1])), self.gamma_2, x_norm)
+        x_norm = np.sqrt(np.sum(r_L * r_L, axis=-1) + np.sum(eta * eta, axis=(-1, -2))
+                         + np.sum(Pi * Pi, axis=(-1, -2)))
+        def vec(y):                     # (y_1, y_2) of (..., 2, n)
+            return y[..., 0, :], y[..., 1, :]
+
+        def num(y):                     # (y_1, y_2) of (..., 2): floats for one sample
+            return (y[0], y[1]) if y.ndim == 1 else (y[..., 0], y[..., 1])
+        return LawOutput(q_d, dq_d, q_d - q, dq_d - dq, r_L, uL_all[0], vec(eta), vec(u_eta),
+                         vec(Pi), vec(u_m), rho_L_all[0], num(rho_eta_all[0]), num(rho_pi),
+                         self.gamma_2, x_norm)
 
 
 # =============================================================================================
@@ -549,14 +616,17 @@ class BaselineLaw:
                          nan, (nan, nan), (nan, nan), nan, nan)
 
 
-def make_law(p: Mapping):
+def make_law(p: Mapping, gains: Gains | None = None):
     """The law object the parameters select: 'law' x 'derivative_mode' (params.CONTROLLER_PARAMS).
 
     'robust' + 'zero': :class:`RobustLaw` (the paper's Section V shortcut, unchanged);
     'robust' + 'model': :class:`ModelDerivativeLaw`; 'pd_gravity': :class:`BaselineLaw`.
+    ``gains`` (a batch, say) replaces the gains and epsilons of ``p`` (robust law only).
     """
     if p['law'] == 'pd_gravity':
+        if gains is not None:
+            raise ValueError("gains and epsilons apply to law 'robust', not 'pd_gravity'")
         return BaselineLaw.from_params(p)
     if p['derivative_mode'] in ('model', 'corrected'):
-        return ModelDerivativeLaw.from_params(p)
-    return RobustLaw.from_params(p)
+        return ModelDerivativeLaw.from_params(p, gains)
+    return RobustLaw.from_params(p, gains)

@@ -2,10 +2,16 @@
 
 State layout used everywhere (plant, offline simulator, tests): a flat vector of 6 n values,
 ``x = [q, dq, q_m1, dq_m1, q_m2, dq_m2]``, each block one entry per joint.
+
+Leading batch axes: every state-like argument may be an array (..., n) (or (..., 6 n) for x),
+and the model parameters (link mass and length, J_i, B_i, K_i) arrays (..., n) that broadcast
+against it: one call evaluates a batch of plants at a batch of points (the batch simulator,
+:mod:`rlfj_sim.batch`); a single plant and point is the batch of none.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping
 
 import numpy as np
@@ -13,6 +19,11 @@ import numpy as np
 
 def _trig(convention: str):
     return np.sin if convention == 'sin' else np.cos
+
+
+def _matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x over the last axes: A (..., n, n), x (..., n)."""
+    return np.einsum('...ij,...j->...i', A, x)
 
 
 @dataclass(frozen=True)
@@ -35,7 +46,7 @@ class SingleLink:
 
     @property
     def n(self) -> int:
-        return int(np.size(self.mass))
+        return int(np.shape(self.mass)[-1])
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """M(q) (2.1), an n x n matrix."""
@@ -46,15 +57,15 @@ class SingleLink:
         return np.zeros((self.n, self.n))
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
-        """G(q) (2.1)."""
+        """G(q) (2.1), q (..., n)."""
         trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
         return self.mass * self.gravity * self.length * trig
 
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Link acceleration solving M(q) ddq = tau - V_m dq - G (2.1)."""
+        """Link acceleration solving M(q) ddq = tau - V_m dq - G (2.1), (..., n)."""
         return (tau - self.gravity_torque(q)) / (self.mass * self.length ** 2)
 
-    # --- batched forms (arrays of shape (P, n): P points at once), used by the law ---------
+    # --- batched forms (arrays of shape (..., n): many points at once), used by the law -----
     def theta(self) -> np.ndarray:
         """Base parameters [m L^2 per joint, m L per joint]."""
         return np.concatenate((self.mass * self.length ** 2, self.mass * self.length))
@@ -64,38 +75,37 @@ class SingleLink:
                           self.convention)
 
     def inertia_b(self, q: np.ndarray) -> np.ndarray:
-        """M(q) at P points: (P, n, n)."""
-        P, n = q.shape
-        out = np.zeros((P, n, n))
+        """M(q) at the points q (..., n): (..., n, n)."""
+        n = q.shape[-1]
+        out = np.zeros(np.broadcast_shapes(q.shape, np.shape(self.mass)) + (n,))
         idx = np.arange(n)
-        out[:, idx, idx] = self.mass * self.length ** 2
+        out[..., idx, idx] = self.mass * self.length ** 2
         return out
 
     def coriolis_b(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """V_m(q, dq) at P points: (P, n, n) (zero)."""
-        P, n = q.shape
-        return np.zeros((P, n, n))
+        """V_m(q, dq) at the points q (..., n): (..., n, n) (zero)."""
+        return np.zeros(q.shape + q.shape[-1:])
 
     def gravity_b(self, q: np.ndarray) -> np.ndarray:
-        """G(q) at P points: (P, n)."""
+        """G(q) at the points q (..., n)."""
         return self.mass * self.gravity * self.length * _trig(self.convention)(q)
 
     def forward_b(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ddq = M^-1 (tau - V_m dq - G) at P points (3.42)."""
+        """ddq = M^-1 (tau - V_m dq - G) at the points (..., n) (3.42)."""
         return (tau - self.gravity_b(q)) / (self.mass * self.length ** 2)
 
     def mv_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """M(q) a + V_m(q, dq) v + G(q) at P points: (P, n)."""
+        """M(q) a + V_m(q, dq) v + G(q) at the points (..., n)."""
         return self.mass * self.length ** 2 * a + self.gravity_b(q)
 
     def regressor_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray,
                     a: np.ndarray) -> np.ndarray:
-        """Y with M a + V_m v + G = Y theta at P points: (P, n, 2 n)."""
-        P, n = q.shape
-        Y = np.zeros((P, n, 2 * n))
+        """Y with M a + V_m v + G = Y theta at the points (..., n): (..., n, 2 n)."""
+        n = q.shape[-1]
+        Y = np.zeros(q.shape + (2 * n,))
         idx = np.arange(n)
-        Y[:, idx, idx] = a
-        Y[:, idx, n + idx] = self.gravity * _trig(self.convention)(q)
+        Y[..., idx, idx] = a
+        Y[..., idx, n + idx] = self.gravity * _trig(self.convention)(q)
         return Y
 
 
@@ -120,9 +130,15 @@ class TwoLink:
     n = 2
 
     def theta(self) -> np.ndarray:
-        (m1, m2), (l1, l2) = self.mass, self.length
-        return np.array([m1 * l1 ** 2, m2 * l1 ** 2, m2 * l2 ** 2, m2 * l1 * l2,
-                         m1 * l1, m2 * l1, m2 * l2])
+        """Base parameters (..., 7) for masses and lengths (..., 2)."""
+        return self._theta
+
+    @cached_property
+    def _theta(self) -> np.ndarray:
+        m1, m2 = self.mass[..., 0], self.mass[..., 1]
+        l1, l2 = self.length[..., 0], self.length[..., 1]
+        return np.stack([m1 * l1 ** 2, m2 * l1 ** 2, m2 * l2 ** 2, m2 * l1 * l2,
+                         m1 * l1, m2 * l1, m2 * l2], axis=-1)
 
     def with_params(self, mass, length) -> 'TwoLink':
         return TwoLink(np.asarray(mass, float), np.asarray(length, float), self.gravity,
@@ -130,65 +146,64 @@ class TwoLink:
 
     def inertia_b(self, q: np.ndarray) -> np.ndarray:
         th = self.theta()
-        c2 = np.cos(q[:, 1])
-        out = np.empty((q.shape[0], 2, 2))
-        out[:, 0, 0] = th[0] + th[1] + th[2] + 2.0 * th[3] * c2
-        out[:, 0, 1] = out[:, 1, 0] = th[2] + th[3] * c2
-        out[:, 1, 1] = th[2]
+        c2 = np.cos(q[..., 1])
+        m11 = th[..., 0] + th[..., 1] + th[..., 2] + 2.0 * th[..., 3] * c2
+        out = np.empty(m11.shape + (2, 2))
+        out[..., 0, 0] = m11
+        out[..., 0, 1] = out[..., 1, 0] = th[..., 2] + th[..., 3] * c2
+        out[..., 1, 1] = th[..., 2]
         return out
 
     def coriolis_b(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        h = self.theta()[3] * np.sin(q[:, 1])
-        out = np.zeros((q.shape[0], 2, 2))
-        out[:, 0, 0] = -h * dq[:, 1]
-        out[:, 0, 1] = -h * (dq[:, 0] + dq[:, 1])
-        out[:, 1, 0] = h * dq[:, 0]
+        h = self.theta()[..., 3] * np.sin(q[..., 1])
+        out = np.zeros(np.broadcast_shapes(h.shape, dq.shape[:-1]) + (2, 2))
+        out[..., 0, 0] = -h * dq[..., 1]
+        out[..., 0, 1] = -h * (dq[..., 0] + dq[..., 1])
+        out[..., 1, 0] = h * dq[..., 0]
         return out
 
     def gravity_b(self, q: np.ndarray) -> np.ndarray:
         th, f = self.theta(), _trig(self.convention)
-        f1, f12 = f(q[:, 0]), f(q[:, 0] + q[:, 1])
+        f1, f12 = f(q[..., 0]), f(q[..., 0] + q[..., 1])
         g = self.gravity
-        return np.stack((g * ((th[4] + th[5]) * f1 + th[6] * f12), g * th[6] * f12), axis=1)
+        return np.stack((g * ((th[..., 4] + th[..., 5]) * f1 + th[..., 6] * f12),
+                         g * th[..., 6] * f12), axis=-1)
 
     def mv_b(self, q, dq, v, a):
         M = self.inertia_b(q)
         V = self.coriolis_b(q, dq)
-        return (np.einsum('pij,pj->pi', M, a) + np.einsum('pij,pj->pi', V, v)
-                + self.gravity_b(q))
+        return _matvec(M, a) + _matvec(V, v) + self.gravity_b(q)
 
     def forward_b(self, q, dq, tau):
-        rhs = tau - np.einsum('pij,pj->pi', self.coriolis_b(q, dq), dq) - self.gravity_b(q)
+        rhs = tau - _matvec(self.coriolis_b(q, dq), dq) - self.gravity_b(q)
         return np.linalg.solve(self.inertia_b(q), rhs[..., None])[..., 0]
 
     def regressor_b(self, q, dq, v, a):
-        P = q.shape[0]
-        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
         f = _trig(self.convention)
-        g1, g12 = self.gravity * f(q[:, 0]), self.gravity * f(q[:, 0] + q[:, 1])
-        Y = np.zeros((P, 2, 7))
-        Y[:, 0, 0] = Y[:, 0, 1] = a[:, 0]
-        Y[:, 0, 2] = Y[:, 1, 2] = a[:, 0] + a[:, 1]
-        Y[:, 0, 3] = (2 * c2 * a[:, 0] + c2 * a[:, 1]
-                      - s2 * dq[:, 1] * v[:, 0] - s2 * (dq[:, 0] + dq[:, 1]) * v[:, 1])
-        Y[:, 1, 3] = c2 * a[:, 0] + s2 * dq[:, 0] * v[:, 0]
-        Y[:, 0, 4] = Y[:, 0, 5] = g1
-        Y[:, 0, 6] = Y[:, 1, 6] = g12
+        g1, g12 = self.gravity * f(q[..., 0]), self.gravity * f(q[..., 0] + q[..., 1])
+        Y = np.zeros(q.shape[:-1] + (2, 7))
+        Y[..., 0, 0] = Y[..., 0, 1] = a[..., 0]
+        Y[..., 0, 2] = Y[..., 1, 2] = a[..., 0] + a[..., 1]
+        Y[..., 0, 3] = (2 * c2 * a[..., 0] + c2 * a[..., 1]
+                        - s2 * dq[..., 1] * v[..., 0] - s2 * (dq[..., 0] + dq[..., 1]) * v[..., 1])
+        Y[..., 1, 3] = c2 * a[..., 0] + s2 * dq[..., 0] * v[..., 0]
+        Y[..., 0, 4] = Y[..., 0, 5] = g1
+        Y[..., 0, 6] = Y[..., 1, 6] = g12
         return Y
 
-    # --- single-sample forms, as SingleLink -------------------------------------------------
+    # --- the same names as SingleLink (every form takes leading batch axes) ------------------
     def inertia(self, q):
-        return self.inertia_b(np.asarray(q, float)[None])[0]
+        return self.inertia_b(np.asarray(q, float))
 
     def coriolis(self, q, dq):
-        return self.coriolis_b(np.asarray(q, float)[None], np.asarray(dq, float)[None])[0]
+        return self.coriolis_b(np.asarray(q, float), np.asarray(dq, float))
 
     def gravity_torque(self, q):
-        return self.gravity_b(np.asarray(q, float)[None])[0]
+        return self.gravity_b(np.asarray(q, float))
 
     def forward(self, q, dq, tau):
-        M = self.inertia(q)
-        return np.linalg.solve(M, tau - self.coriolis(q, dq) @ dq - self.gravity_torque(q))
+        return self.forward_b(np.asarray(q, float), np.asarray(dq, float), tau)
 
 
 LINK_MODELS = {'single_link': SingleLink, 'two_link': TwoLink}
@@ -232,15 +247,20 @@ class RLFJModel:
 
     def derivative(self, x: np.ndarray, u1: np.ndarray, u2: np.ndarray,
                    T_L: np.ndarray, T_m1: np.ndarray, T_m2: np.ndarray) -> np.ndarray:
-        """dx/dt of (2.1)-(2.3) for applied actuator torques u1, u2 and disturbances."""
-        n = self.n
-        q, dq, q_m1, dq_m1, q_m2, dq_m2 = x.reshape(6, n)
+        """dx/dt of (2.1)-(2.3) for applied actuator torques u1, u2 and disturbances;
+        x (..., 6 n), the others (..., n)."""
+        q, dq, q_m1, dq_m1, q_m2, dq_m2 = split_state(x, self.n)
         tau1, tau2 = self.spring_torques(q, q_m1, q_m2)
         ddq = self.links.forward(q, dq, tau1 + tau2 - T_L)                       # (2.1)
         a1, a2 = self.act1, self.act2
         ddq_m1 = (u1 - a1.B * dq_m1 - a1.gamma * tau1 - T_m1) / a1.J             # (2.2)
         ddq_m2 = (u2 - a2.B * dq_m2 - a2.gamma * tau2 - T_m2) / a2.J             # (2.3)
-        return np.concatenate((dq, ddq, dq_m1, ddq_m1, dq_m2, ddq_m2))
+        return np.concatenate((dq, ddq, dq_m1, ddq_m1, dq_m2, ddq_m2), axis=-1)
+
+
+def split_state(x: np.ndarray, n: int) -> tuple:
+    """(q, dq, q_m1, dq_m1, q_m2, dq_m2) of states x (..., 6 n): views, each (..., n)."""
+    return tuple([x[..., k * n:(k + 1) * n] for k in range(6)])
 
 
 def model_from_params(p: Mapping) -> RLFJModel:
