@@ -1,0 +1,1 @@
+"""Gain tuning with the batch simulator: ``tune`` (rlfj_control.tuning.tune)."""
