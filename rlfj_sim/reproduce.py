@@ -37,6 +37,7 @@ from .plant import FaultAction, Plant
 
 FAULT_TIME_S = 3.0          # Section V: actuator 2 fails at t = 3 s
 STOP_RAD = 10.0             # continuous runs stop once |e_L| exceeds this (default) [rad]
+VARIANT_S = 3.0             # duration of the runs that vary the paper's open choices [s]
 LIMITED_STOP_RAD = 100.0    # ... with the torque limit (bounded torques: lost, not exploding)
 
 
@@ -162,6 +163,18 @@ def continuous_run(name: str, pp: Mapping, cp: Mapping, fault_time: float | None
     return run
 
 
+def first_sample_bound(pp: Mapping, t: np.ndarray) -> np.ndarray:
+    """Bound on |e_L continuous - e_L sampled| (single link) while both loops command the
+    limit u_lim from the first sample on, so that they differ only by u_m(0) = 0 held over
+    [0, dt): rotor velocity difference <= u_lim dt / J_i (B and the spring only reduce it),
+    spring torque difference K_bar_i u_lim dt t / J_i, link angle difference
+    <= sum_i K_bar_i u_lim dt t^3 / (6 J_i M), M = m L^2."""
+    M = pp['link_mass_kg'][0] * pp['link_length_m'][0] ** 2
+    kbar_over_J = sum(pp[f'K{i}_Nm_per_rad'][0] * pp[f'gear_ratio_{i}'][0] / pp[f'J{i}_kgm2'][0]
+                      for i in (1, 2))
+    return kbar_over_J * pp['torque_limit_Nm'][0] * pp['dt_s'] * t ** 3 / (6.0 * M)
+
+
 def first_time_above(run: ClosedLoop, bound: float) -> float:
     """First output time with |e_L| > bound [s]; nan if never."""
     idx = np.flatnonzero(np.max(np.abs(run.e_L), axis=1) > bound)
@@ -169,10 +182,13 @@ def first_time_above(run: ClosedLoop, bound: float) -> float:
 
 
 def figures_of(run: ClosedLoop, limit_Nm: float) -> dict[str, float]:
-    """The numbers docs/reproduction.md quotes for one run."""
+    """The numbers docs/reproduction.md quotes for one run (windows [start, end) s; 'at limit'
+    counts the torque samples with |u_mi| >= limit_Nm, so also the unlimited runs' excess)."""
     t, tf = run.t, run.fault_time
     u = np.concatenate((run.u_m1, run.u_m2), axis=1)          # (N, 2 n)
     end = math.inf
+    after_1s = t >= 1.0
+    tv = np.sum(np.abs(np.diff(u[after_1s], axis=0)), axis=0)   # per actuator and joint
     f = {
         'simulated_to_s': float(t[-1]),
         'max_abs_e_L_0_to_3s_rad': max_abs(run.e_L, window(t, 0.0, FAULT_TIME_S)),
@@ -184,12 +200,11 @@ def figures_of(run: ClosedLoop, limit_Nm: float) -> dict[str, float]:
         'rms_u_m2_4s_to_end_Nm': rms(run.u_m2, window(t, 4.0, end)),
         'max_abs_u_m_Nm': float(np.max(np.abs(u))),
         'time_of_max_abs_u_m_s': float(t[np.argmax(np.max(np.abs(u), axis=1))]),
-        'max_abs_u_m_1s_to_end_Nm': max_abs(u, window(t, 1.0, end)),
-        'total_variation_u_m_1s_to_end_Nm_per_s': float(np.max(np.sum(np.abs(np.diff(
-            u[t >= 1.0], axis=0)), axis=0)) / max(t[-1] - 1.0, 1e-9)) if t[-1] > 1.0 else math.nan,
-        'share_at_limit_after_0.5s': float(np.mean(
-            np.abs(u[t >= 0.5]) >= limit_Nm * (1 - 1e-9)))
-        if np.any(t >= 0.5) else math.nan,
+        'max_abs_u_m_1s_to_end_Nm': max_abs(u, after_1s),
+        'total_variation_u_m_1s_to_end_Nm_per_s':
+            float(np.max(tv)) / (t[-1] - 1.0) if t[-1] > 1.0 else math.nan,
+        'share_at_limit_after_0.5s': float(np.mean(np.abs(u[t >= 0.5]) >= limit_Nm))
+            if np.any(t >= 0.5) else math.nan,
         'first_abs_e_L_above_0.01rad_s': first_time_above(run, 0.01),
         'first_abs_e_L_above_0.1rad_s': first_time_above(run, 0.1),
         'first_abs_e_L_above_1rad_s': first_time_above(run, 1.0),
@@ -288,11 +303,23 @@ def main(argv=None) -> int:
         print(f'paper.yaml {fig}, max |e_L continuous - e_L 1 kHz| [rad] over '
               + ', '.join(f'[0, {T:g}) s: {np.max(d[zoh.t[:m] < T]):.3g}'
                           for T in (0.05, 0.5, 3.0, 10.0)))
+    print('  first held sample (test_reproduce): bound at 0.05 s '
+          f'{first_sample_bound(paper[0], np.array(0.05)):.3g} rad')
     print('paper.yaml, continuous time, no torque limit, both actuators: time |e_L| passes '
           f'{STOP_RAD:g} rad by integrator')
     for method, rtol in (('Radau', 1e-6), ('Radau', 1e-9), ('LSODA', 1e-6), ('LSODA', 1e-9)):
         run = continuous_run('', *paper, torque_limit=False, method=method, rtol=rtol)
         print(f'  {method:6s} rtol {rtol:.0e}: {run.stopped_at:.6g} s  (wall {run.wall_s:.1f} s)')
+    print('paper.yaml with one open choice changed, continuous time, no torque limit, both '
+          f'actuators: time |e_L| passes {STOP_RAD:g} rad (run to {VARIANT_S:g} s at most)')
+    for change in ({'alpha_per_s': 1.0}, {'alpha_per_s': 2.0}, {'alpha_per_s': 10.0},
+                   {'alpha_per_s': 20.0}, {'smooth_norms': True}, {'gravity_convention': 'cos'}):
+        pp, cp = load(str(cfg / 'paper.yaml'), **change)
+        if 'gravity_convention' in change:      # the plant's gravity too: a model parameter
+            pp, cp = with_model(pp, cp, **change)
+        run = continuous_run('', {**pp, 'duration_s': VARIANT_S}, cp, torque_limit=False)
+        print(f'  {change}: {run.stopped_at if run.stopped_at is not None else math.nan:.5g} s'
+              f'  (wall {run.wall_s:.1f} s)')
     shared = []
     for label, base in (('tuned.yaml', tuned), ('baseline pd_gravity', baseline)):
         run = sampled_run(f'{label}, 1 kHz, K_bar_1 = 2 K_bar_2, both actuators', *unequal(*base))

@@ -2,8 +2,8 @@
 against 1 kHz, divergence without the torque limit, load sharing with unequal actuators."""
 import numpy as np
 
-from rlfj_sim.reproduce import (STOP_RAD, continuous_run, load, sampled_run, sharing_of,
-                                unequal)
+from rlfj_sim.reproduce import (STOP_RAD, continuous_run, first_sample_bound, load, sampled_run,
+                                sharing_of, unequal)
 
 from conftest import CONFIG
 
@@ -17,9 +17,9 @@ def test_continuous_and_1khz_differ_only_by_the_first_held_sample():
     """paper.yaml over the first 50 ms: both loops command +50 N m (the limit) from the first
     millisecond on, so they differ only in the first sample: the 1 kHz loop holds u_m(0) = 0
     over [0, dt) where the continuous law is at the limit from t = 0+. That is a rotor
-    velocity difference of at most u_lim dt / J_i per actuator (B and the spring only reduce
-    it), a spring torque K_bar_i u_lim dt t / J_i, and a link angle difference of at most
-    sum_i K_bar_i u_lim dt t^3 / (6 J_i M) (M = m L^2), 2.1e-5 rad at 50 ms."""
+    velocity difference of u_lim dt / J_i per actuator, hence a link angle difference of at
+    most sum_i K_bar_i u_lim dt t^3 / (6 J_i M) (``first_sample_bound``), 2.1e-5 rad at 50 ms;
+    the integrator adds rtol |q| ~ 2e-10 rad."""
     pp, cp = shortened(load(CONFIG / 'paper.yaml'), 0.05)
     ct = continuous_run('ct', pp, cp, rtol=1e-10)
     zoh = sampled_run('zoh', pp, cp)
@@ -28,11 +28,8 @@ def test_continuous_and_1khz_differ_only_by_the_first_held_sample():
         held = run.t >= 1e-3
         assert np.all(run.u_m1[held] == lim) and np.all(run.u_m2[held] == lim)
     assert np.array_equal(ct.t[:len(zoh.t)], zoh.t)
-    dt, t = pp['dt_s'], zoh.t
-    M = pp['link_mass_kg'][0] * pp['link_length_m'][0] ** 2
-    Kbar_over_J = sum(pp[f'K{i}_Nm_per_rad'][0] * pp[f'gear_ratio_{i}'][0] / pp[f'J{i}_kgm2'][0]
-                      for i in (1, 2))
-    bound = Kbar_over_J * lim * dt * t ** 3 / (6.0 * M)
+    t = zoh.t
+    bound = first_sample_bound(pp, t)
     diff = np.abs(ct.e_L[:len(t), 0] - zoh.e_L[:, 0])
     assert np.all(diff <= bound + 1e-9), float(np.max(diff - bound))   # + rtol |q|
     assert diff[-1] >= 0.5 * bound[-1]          # the first held sample is visible, not lost
