@@ -56,8 +56,13 @@ def gains_from_params(p: Mapping) -> Gains:
 
 
 def _per_joint(x):
-    """A gain of batch shape G as G + (1,), so that it scales vectors (..., n); a scalar as is."""
-    return x if np.ndim(x) == 0 else np.asarray(x, float)[..., None]
+    """A gain of batch shape G as G + (1,), so that it scales vectors (..., n); a float as is."""
+    return x if isinstance(x, float) else np.asarray(x, float)[..., None]
+
+
+def _scalar(x):
+    """A gain or epsilon as a float when it is one number (faster arithmetic), else an array."""
+    return float(x) if np.ndim(x) == 0 else np.asarray(x, float)
 
 
 def _sumsq(y):
@@ -102,13 +107,13 @@ def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
     Row 0 is the centre (t, q, dq); rows 1 and 2 step +/- h along the state velocity
     (1, dq, ddq), so (f[1] - f[2]) / 2h is df/dt; with ``with_jacobian``, rows 3 + 2j and
     4 + 2j step dq_j by +/- d, for df/d(dq_j). ``q``, ``dq``, ``ddq`` may carry leading batch
-    axes (..., n); ``t`` is a scalar or an array that broadcasts against (..., 1). Shapes: Q
+    axes (..., n); ``t`` is a scalar or an array of as many axes as q. Shapes: Q
     and DQ (m, ..., n); T (m, 1, ..., 1) (or t's shape): the times are common to the batch, so
     q_d(T) is evaluated once per stencil point, not once per batch element.
     """
     n = q.shape[-1]
     m = 3 + 2 * n if with_jacobian else 3
-    T = np.empty((m,) + np.broadcast_shapes(np.shape(t), (1,) * q.ndim))
+    T = np.empty((m,) + (t.shape if np.ndim(t) == q.ndim else (1,) * q.ndim))
     Q = np.empty((m, *q.shape))
     DQ = np.empty((m, *q.shape))
     T[:] = t
@@ -174,11 +179,13 @@ class RobustLaw:
         self._norm_s, self._norm_m = _norms(smooth_norms, sigma)
         self._inv_gamma = (1.0 / nominal.act1.gamma, 1.0 / nominal.act2.gamma)
         # gains as factors of (..., n) vectors; epsilons of batch shape G, per actuator
-        self._alpha, self._k_L = _per_joint(gains.alpha), _per_joint(gains.k_L)
-        self._k_eta = [_per_joint(np.asarray(gains.k_eta, float)[..., i]) for i in (0, 1)]
-        self._k_pi = [_per_joint(np.asarray(gains.k_pi, float)[..., i]) for i in (0, 1)]
-        self._eps_eta = [np.asarray(gains.eps_eta, float)[..., i] for i in (0, 1)]
-        self._eps_pi = [np.asarray(gains.eps_pi, float)[..., i] for i in (0, 1)]
+        self._alpha = _per_joint(_scalar(gains.alpha))
+        self._k_L = _per_joint(_scalar(gains.k_L))
+        self._eps_L = _scalar(gains.eps_L)
+        self._k_eta = [_per_joint(_scalar(np.asarray(gains.k_eta)[..., i])) for i in (0, 1)]
+        self._k_pi = [_per_joint(_scalar(np.asarray(gains.k_pi)[..., i])) for i in (0, 1)]
+        self._eps_eta = [_scalar(np.asarray(gains.eps_eta)[..., i]) for i in (0, 1)]
+        self._eps_pi = [_scalar(np.asarray(gains.eps_pi)[..., i]) for i in (0, 1)]
 
     @classmethod
     def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'RobustLaw':
@@ -200,7 +207,7 @@ class RobustLaw:
 
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample of the law at time t [s] from measured link and rotor states."""
-        g, b = self.gains, self.bounds
+        b = self.bounds
         q_d, dq_d, ddq_d, _ = self.trajectory(t)
         e_L = q_d - q                                                     # (3.1)
         de_L = dq_d - dq
@@ -211,7 +218,7 @@ class RobustLaw:
         gamma_2 = b.gamma_2                                               # (3.16)
 
         acc_ref = ddq_d + self._alpha * de_L
-        v_L, rho_L = self._term(r_L, lambda nrm: bnd.rho_L(b, q, acc_ref, nrm), g.eps_L)
+        v_L, rho_L = self._term(r_L, lambda nrm: bnd.rho_L(b, q, acc_ref, nrm), self._eps_L)
         u_L = (self._k_L * gamma_2 * r_L + 2.0 * v_L) / b.kbar_TL        # (3.15), (3.17)
 
         eta, u_eta, Pi, u_m, rho_eta, rho_pi = [], [], [], [], [], []
@@ -348,9 +355,9 @@ class ModelDerivativeLaw:
         self.J_U = np.stack(rb.J_U)
         self.gamma_2 = bounds.gamma_2                                     # (3.16)
         self.kTL = bounds.kbar_TL
-        self.alpha = _per_joint(gains.alpha)                              # G (+ (1,))
-        self.k_L = _per_joint(gains.k_L)
-        self.eps_L = gains.eps_L                                          # G
+        self.alpha = _per_joint(_scalar(gains.alpha))                     # G (+ (1,))
+        self.k_L = _per_joint(_scalar(gains.k_L))
+        self.eps_L = _scalar(gains.eps_L)                                 # G
         self.k_eta = np.asarray(gains.k_eta, float)[..., None]             # G + (2, 1)
         self.k_pi = np.asarray(gains.k_pi, float)[..., None]
         self.eps_eta = np.asarray(gains.eps_eta, float)                    # G + (2,)
@@ -551,8 +558,8 @@ class ModelDerivativeLaw:
         u_m = w_hat_pi + self.k_pi * self.gamma_2 * Pi + v_pi                 # (3.15)
         r_L = r_all[0]
         q_d, dq_d, _, _ = self.trajectory(t)
-        x_norm = np.sqrt(np.sum(r_L * r_L, axis=-1) + np.sum(eta * eta, axis=(-1, -2))
-                         + np.sum(Pi * Pi, axis=(-1, -2)))
+        flat = eta.shape[:-2] + (-1,)
+        x_norm = (_sumsq(r_L) + _sumsq(eta.reshape(flat)) + _sumsq(Pi.reshape(flat))) ** 0.5
         def vec(y):                     # (y_1, y_2) of (..., 2, n)
             return y[..., 0, :], y[..., 1, :]
 
