@@ -5,8 +5,8 @@ import pytest
 
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
-from rlfj_sim.batch import (GAIN_COLUMNS, UNCERTAIN, gain_row, gains_of_rows, plants_params,
-                            row_params, sample_plants, simulate_batch)
+from rlfj_sim.batch import (GAIN_COLUMNS, UNCERTAIN, figures_of_trace, gain_row, gains_of_rows,
+                            plants_params, row_params, sample_plants, simulate_batch)
 from rlfj_sim.check_issue3 import run_figures
 from rlfj_sim.offline import parse_fault, simulate
 
@@ -67,11 +67,15 @@ def test_streamed_figures_equal_the_figures_of_the_recorded_runs():
     for c in range(2):
         for p in range(1):
             pp1, cp1 = single_params(pp, cp, rows[c], scales[p])
-            ref = run_figures(simulate(pp1, cp1, faults), pp1['torque_limit_Nm'],
-                              model_from_params(pp1))
+            trace = simulate(pp1, cp1, faults)
+            ref = run_figures(trace, pp1['torque_limit_Nm'], model_from_params(pp1))
             for key in ('max_e_1_10', 'max_e_4_10', 'max_e', 'rms_um1_4_10', 'tv_um1_per_s',
                         'tv_um2_per_s', 'last_at_limit_s'):
                 assert figs[key][c, p] == pytest.approx(ref[key], rel=1e-9, abs=1e-12), key
+            # the same figures from a recorded trace (what tune computes from a ROS bag)
+            replay = figures_of_trace(trace, pp1['torque_limit_Nm'])
+            for key, value in replay.items():
+                assert figs[key][c, p] == pytest.approx(value, rel=1e-9, abs=1e-12), key
     assert figs['max_e_4_10'][0, 0] != figs['max_e_4_10'][1, 0]      # two different runs
 
 
