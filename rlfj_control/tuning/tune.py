@@ -115,7 +115,8 @@ def draw(rng: np.random.Generator, centre: np.ndarray, span: float, count: int) 
 class TuneResult:
     rows: np.ndarray            # every candidate (N, 11)
     rounds: np.ndarray          # round of each candidate (N,)
-    scores: Scores              # of every candidate
+    scores: Scores              # of every candidate, worst case over the plants
+    nominal: Scores             # of every candidate on plant 0 (the params file's plant)
     best: int
     scales: np.ndarray          # plants (P, 8, n)
     figures_nominal: dict       # offline figures of the best candidate on plant 0 (nominal)
@@ -157,14 +158,19 @@ def tune(pp: Mapping, cp: Mapping, candidates: int, rounds: int, plants: int, se
         centre = best_row
         bar.set_postfix(best=f'{best_score:.4g}')
     bar.close()
-    scores = Scores(*(np.concatenate([getattr(s[0], f) for s in results])
-                      for f in ('e_both', 'e_fail', 'tv', 'n_limit', 'score')))
+    fields = ('e_both', 'e_fail', 'tv', 'n_limit', 'score')
+    scores = Scores(*(np.concatenate([getattr(s[0], f) for s in results]) for f in fields))
+    nominal_scores = [score_figures({k: v[:, 0] for k, v in both.items()},
+                                    {k: v[:, 0] for k, v in fail.items()})
+                      for _, both, fail in results]
+    nominal_all = Scores(*(np.concatenate([getattr(s, f) for s in nominal_scores])
+                           for f in fields))
     rows = np.concatenate(all_rows)
     best = int(np.argmin(scores.score))
     r, c = divmod(best, candidates)
     nominal = {'both': {k: v[c, 0] for k, v in results[r][1].items()},
                'fail': {k: v[c, 0] for k, v in results[r][2].items()}}
-    return TuneResult(rows, np.concatenate(all_rounds), scores, best, scales, nominal)
+    return TuneResult(rows, np.concatenate(all_rounds), scores, nominal_all, best, scales, nominal)
 
 
 # --- output -----------------------------------------------------------------------------------
@@ -179,29 +185,31 @@ def write_params(source: Path, row: Sequence[float], out: Path, note: str) -> No
 
 
 def plot_tradeoff(res: TuneResult, path: Path) -> None:
-    """Worst tracking error (max of e_both, e_fail) against worst torque variation."""
+    """Tracking error (max of e_both, e_fail) against torque variation of every candidate:
+    worst case over the plants (left, the score's figures) and on the nominal plant (right)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    s = res.scores
-    err = np.maximum(s.e_both, s.e_fail)
-    ok = np.isfinite(err) & np.isfinite(s.tv)
-    fig, ax = plt.subplots(figsize=(7, 5))
-    sc = ax.scatter(s.tv[ok], err[ok], c=res.rounds[ok], cmap='viridis', s=14,
-                    label='candidates (colour: round)')
-    ax.scatter(s.tv[0], err[0], marker='s', facecolors='none', edgecolors='k', s=80,
-               label='params file')
-    ax.scatter(s.tv[res.best], err[res.best], marker='*', color='r', s=160, label='best score')
-    ax.axvline(REFERENCE['tv'], color='grey', ls=':', lw=1)
-    ax.set_xscale('log')
-    ax.set_yscale('log')
-    ax.set_xlabel('worst total variation of u_mi per second [N m/s]')
-    ax.set_ylabel('worst max |e_L| ([1,10] s both, [4,10] s failed) [rad]')
-    ax.set_title(f'tune: {len(err)} candidates, worst case over {len(res.scales)} plants')
-    fig.colorbar(sc, ax=ax, label='round')
-    ax.legend(loc='best', fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for ax, s, where in ((axes[0], res.scores, f'worst of {len(res.scales)} plants'),
+                         (axes[1], res.nominal, 'nominal plant')):
+        err = np.maximum(s.e_both, s.e_fail)
+        ok = np.isfinite(err) & np.isfinite(s.tv) & (err > 0) & (s.tv > 0)
+        sc = ax.scatter(s.tv[ok], err[ok], c=res.rounds[ok], cmap='viridis', s=14,
+                        label='candidates (colour: round)')
+        ax.scatter(s.tv[0], err[0], marker='s', facecolors='none', edgecolors='k', s=80,
+                   label='params file')
+        ax.scatter(s.tv[res.best], err[res.best], marker='*', color='r', s=160,
+                   label='best score')
+        ax.axvline(REFERENCE['tv'], color='grey', ls=':', lw=1)
+        ax.set_xscale('log')
+        ax.set_yscale('log')
+        ax.set_xlabel('total variation of u_mi per second, max over i [N m/s]')
+        ax.set_ylabel('max |e_L| ([1,10] s both, [4,10] s failed) [rad]')
+        ax.set_title(f'{len(err)} candidates, {where}')
+        ax.legend(loc='best', fontsize=8)
+    fig.colorbar(sc, ax=axes, label='round')
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
@@ -330,6 +338,9 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{s.e_fail[0]:.4g} rad, tv {s.tv[0]:.4g} N m/s, at limit {int(s.n_limit[0])})')
     print(f'best:        score {s.score[b]:.10g} (e_both {s.e_both[b]:.4g} rad, e_fail '
           f'{s.e_fail[b]:.4g} rad, tv {s.tv[b]:.4g} N m/s, at limit {int(s.n_limit[b])})')
+    nb = res.nominal
+    print(f'best on the nominal plant: score {nb.score[b]:.10g} (e_both {nb.e_both[b]:.4g} rad, '
+          f'e_fail {nb.e_fail[b]:.4g} rad, tv {nb.tv[b]:.4g} N m/s, at limit {int(nb.n_limit[b])})')
     print('best gains: ' + ', '.join(f'{k} {v:.6g}' for k, v in zip(GAIN_COLUMNS, res.rows[b])))
     print(f'wrote {params}, {out / "tradeoff.png"}, {out / "candidates.csv"}')
     if args.no_ros:
