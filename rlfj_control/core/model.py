@@ -102,11 +102,11 @@ class SingleLink:
                     a: np.ndarray) -> np.ndarray:
         """Y with M a + V_m v + G = Y theta at the points (..., n): (..., n, 2 n)."""
         n = q.shape[-1]
-        Y = np.zeros(q.shape + (2 * n,))
-        idx = np.arange(n)
-        Y[..., idx, idx] = a
-        Y[..., idx, n + idx] = self.gravity * _trig(self.convention)(q)
-        return Y
+        Y = np.zeros(q.shape[:-1] + (2 * n * n,))     # rows of Y side by side
+        step = 2 * n + 1                               # Y[j, j] and Y[j, n + j]: basic slices
+        Y[..., 0:n * step:step] = a
+        Y[..., n::step] = self.gravity * _trig(self.convention)(q)
+        return Y.reshape(q.shape + (2 * n,))
 
 
 @dataclass(frozen=True)
