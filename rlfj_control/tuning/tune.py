@@ -239,8 +239,19 @@ def trace_of_bag(path: Path, joints: Sequence[str]) -> Trace:
                         ms.velocity[:, col[0]], ms.position[:, col[1]],
                         ms.velocity[:, col[1]]], axis=1)
     applied = np.stack([ms.effort[:, col[0]], ms.effort[:, col[1]]], axis=1)
-    command = np.stack([bag.motor_commands.u_m1, bag.motor_commands.u_m2], axis=1)
-    return Trace(list(joints), js.stamp, x, applied, command, bag.controller_state.e_L)
+    mc, cs = bag.motor_commands, bag.controller_state
+    k_mc, k_cs = _answering(mc.stamp, js.stamp, path), _answering(cs.stamp, js.stamp, path)
+    command = np.stack([mc.u_m1[k_mc], mc.u_m2[k_mc]], axis=1)
+    return Trace(list(joints), js.stamp, x, applied, command, cs.e_L[k_cs])
+
+
+def _answering(stamps: np.ndarray, state_stamps: np.ndarray, path: Path) -> np.ndarray:
+    """Index of the first message stamped with each state sample's stamp (a controller's
+    watchdog may add a zero command with a stamp already answered)."""
+    k = np.minimum(np.searchsorted(stamps, state_stamps, side='left'), len(stamps) - 1)
+    if len(stamps) == 0 or not np.array_equal(stamps[k], state_stamps):
+        raise ValueError(f'bag {path}: the controller did not answer every state sample')
+    return k
 
 
 def ros_rerun(params: Path, out: Path, pp: Mapping) -> dict:
