@@ -190,7 +190,7 @@ def plot_tradeoff(res: TuneResult, path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5), layout='constrained')
     for ax, s, where in ((axes[0], res.scores, f'worst of {len(res.scales)} plants'),
                          (axes[1], res.nominal, 'nominal plant')):
         err = np.maximum(s.e_both, s.e_fail)
