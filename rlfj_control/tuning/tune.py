@@ -259,6 +259,9 @@ def ros_rerun(params: Path, out: Path, pp: Mapping) -> dict:
     exe = shutil.which('bringup')
     if exe is None:
         raise RuntimeError('bringup not found on PATH: source scripts/env.sh (or use --no-ros)')
+    if len(pp['joints']) > 1:
+        raise RuntimeError('the ROS re-run fails one joint only (bringup --fail); use a 1-link '
+                           'params file or --no-ros')
     figures = {}
     for name, fail in (('both', 'none'), ('fail', f'{pp["joints"][0]}:2@{FAULT_AT_S}')):
         bag = out / f'ros_{name}'
@@ -268,8 +271,6 @@ def ros_rerun(params: Path, out: Path, pp: Mapping) -> dict:
                                    '--fail', fail], stdout=f, stderr=subprocess.STDOUT).returncode
         if code != 0:
             raise RuntimeError(f'bringup ({name}) exited with status {code}: see {log}')
-        if len(pp['joints']) > 1 and name == 'fail':
-            raise RuntimeError('the ROS re-run fails one joint only; use a 1-link params file')
         figures[name] = figures_of_trace(trace_of_bag(bag, pp['joints']), pp['torque_limit_Nm'])
     return figures
 
