@@ -122,6 +122,45 @@ def summarize(bag: Path) -> str:
 
 LOCKSTEP_WATCHDOG_S = 1.0
 
+# Fast DDS transports of the nodes when discovery stays on this machine: shared memory for the
+# data (a round trip between two rclpy processes takes about half the time it takes over the
+# UDP loopback that rmw_fastrtps uses for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST:
+# benchmarks/run.py measures both), UDP on 127.0.0.1 only for discovery.
+FASTDDS_PROFILES_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+FASTDDS_LOCALHOST_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor><transport_id>shm</transport_id><type>SHM</type></transport_descriptor>
+    <transport_descriptor>
+      <transport_id>udp_localhost</transport_id><type>UDPv4</type>
+      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="rlfj_localhost" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>shm</transport_id><transport_id>udp_localhost</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
+
+
+def localhost_transport_env(env: dict, directory: Path) -> dict:
+    """``env`` for node processes: discovery on localhost unless set, and there (unless a
+    Fast DDS profiles file or static peers on other machines are given) the shared-memory
+    profile above, written to ``directory``."""
+    env = dict(env)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and FASTDDS_PROFILES_ENV not in env \
+            and not env.get('ROS_STATIC_PEERS'):
+        path = Path(directory, 'fastdds_localhost.xml')
+        path.write_text(FASTDDS_LOCALHOST_PROFILE)
+        env[FASTDDS_PROFILES_ENV] = str(path)
+    return env
+
 
 def _sets(params_file: Path, name: str) -> bool:
     """True when the params file gives the controller ``name`` (in '/**' or its section)."""
@@ -168,9 +207,6 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     bag.parent.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.update(env)
     timeout = args.timeout or 30.0 * plant['duration_s'] + 60.0
 
     # Node-specific values of a params file win over -p (rcl applies '/**' first), so the
@@ -184,6 +220,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if (args.mode or plant['mode']) == 'lockstep' and not _sets(params_file, 'watchdog_s'):
         overrides['controller'] = {'watchdog_s': LOCKSTEP_WATCHDOG_S}
     override_dir = tempfile.TemporaryDirectory(prefix='rlfj_bringup_')
+    env = localhost_transport_env(os.environ, Path(override_dir.name))
+    os.environ.update(env)        # the service call below too
     override_file = Path(override_dir.name, 'overrides.yaml')
     override_file.write_text(yaml.safe_dump(
         {node: {'ros__parameters': values} for node, values in overrides.items()}))

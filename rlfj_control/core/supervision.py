@@ -7,11 +7,15 @@ tested without ROS:
   that go backwards on their own topic (older than the newest sample of that topic);
 - :class:`Rejections` counts rejected messages per reason and knows whether any is recent;
 - :class:`Watchdog` trips when nothing valid arrived for ``timeout_s`` of wall clock, and
-  tells the caller once per outage.
+  tells the caller once per outage;
+- :class:`LatencyHistogram` collects loop latencies in constant memory (a soak of hours at
+  1 kHz must not grow) and gives their percentiles.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+import numpy as np
 
 # Why a received state message was refused (the keys of the counts on /diagnostics).
 REASONS = ('non_finite', 'length', 'names', 'stale', 'backwards')
@@ -113,3 +117,43 @@ class Watchdog:
             self.trips += 1
             return True
         return False
+
+
+class LatencyHistogram:
+    """Latencies [s] in fixed bins of ``bin_s`` up to ``max_s`` (one overflow bin above).
+
+    Constant memory whatever the number of samples; a percentile is the upper edge of the bin
+    that holds it (so it errs high by at most ``bin_s``; in the overflow bin it is the
+    maximum), the maximum and mean are exact.
+    """
+
+    def __init__(self, bin_s: float = 1e-5, max_s: float = 0.1) -> None:
+        self.bin_s = float(bin_s)
+        self.counts = np.zeros(int(round(max_s / bin_s)) + 1, dtype=np.int64)
+        self.count = 0
+        self.total_s = 0.0
+        self.max_s = 0.0
+
+    def add(self, latency_s: float) -> None:
+        self.counts[min(int(latency_s / self.bin_s), self.counts.size - 1)] += 1
+        self.count += 1
+        self.total_s += latency_s
+        self.max_s = max(self.max_s, latency_s)
+
+    def percentile(self, p: float) -> float:
+        """The p-th percentile [s] (0 < p <= 100); nan without samples."""
+        if self.count == 0:
+            return float('nan')
+        k = int(np.searchsorted(np.cumsum(self.counts), p / 100.0 * self.count))
+        if k >= self.counts.size - 1:
+            return self.max_s
+        return min((k + 1) * self.bin_s, self.max_s)
+
+    @property
+    def mean_s(self) -> float:
+        return self.total_s / self.count if self.count else float('nan')
+
+    def summary_ms(self) -> dict[str, float]:
+        """p50, p99, max and mean in milliseconds, and the number of samples."""
+        return {'p50_ms': self.percentile(50) * 1e3, 'p99_ms': self.percentile(99) * 1e3,
+                'max_ms': self.max_s * 1e3, 'mean_ms': self.mean_s * 1e3, 'n': self.count}

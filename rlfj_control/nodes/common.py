@@ -1,6 +1,7 @@
 """What every rlfj node shares: parameters from the specs, QoS profiles, the main loop."""
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -27,6 +28,13 @@ from rlfj_control.core.params import ParameterError, ParamSpec, check_value, val
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# What the control loop reads (the controller's states, the plant's commands): reliable, but
+# only a short queue: a reader that fell behind (a stalled process) then takes the newest
+# samples instead of working through a backlog that never shrinks (in realtime an old sample is
+# worth nothing). 20 samples is 20 ms at 1 kHz; lockstep has one sample in flight.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 # Fault requests and events: rare, and a late joiner must still see them.
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
@@ -169,7 +177,7 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
     status = 0
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        executor = make_executor(os.environ.get(EXECUTOR_ENV, DEFAULT_EXECUTOR))
         executor.add_node(node)
         while rclpy.ok() and not stop and not getattr(node, 'done', False):
             executor.spin_once(timeout_sec=0.1)
@@ -178,6 +186,10 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
             _drain(executor, node)
         for pub in node.publishers:     # what is sent reaches the readers before we exit
             pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        counted = getattr(node, 'counted_publishers', None)
+        if counted:
+            print(f'[{node.get_name()}] published: ' + ', '.join(
+                f'{p.topic} {p.count}' for p in counted), flush=True)
     except ParameterError as exc:
         print(f'[ERROR] bad parameter: {exc}', file=sys.stderr)
         status = 2
@@ -193,6 +205,45 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return status
+
+
+EXECUTORS = ('single', 'events')
+# The executor every node spins in (benchmarks/run.py measures both): the EventsExecutor,
+# which dispatches from C++ without rebuilding a Python wait set per callback, answers a
+# round trip faster than the SingleThreadedExecutor. RLFJ_EXECUTOR=single selects the other.
+EXECUTOR_ENV = 'RLFJ_EXECUTOR'
+DEFAULT_EXECUTOR = 'events'
+
+
+class CountedPublisher:
+    """A publisher that counts what it published (printed at exit: the benchmark compares
+    these counts with the bag's)."""
+
+    def __init__(self, node: Node, msg_type, topic: str, qos) -> None:
+        self.publisher = node.create_publisher(msg_type, topic, qos)
+        self.topic = topic
+        self.count = 0
+        if not hasattr(node, 'counted_publishers'):
+            node.counted_publishers = []
+        node.counted_publishers.append(self)
+
+    def publish(self, msg) -> None:
+        self.publisher.publish(msg)
+        self.count += 1
+
+    def get_subscription_count(self) -> int:
+        return self.publisher.get_subscription_count()
+
+
+def make_executor(kind: str = 'single'):
+    """The executor a node spins in: 'single' (rclpy's SingleThreadedExecutor) or 'events'
+    (rclpy.experimental's EventsExecutor: callbacks dispatched from C++ as events arrive)."""
+    if kind == 'events':
+        from rclpy.experimental.events_executor import EventsExecutor
+        return EventsExecutor()
+    if kind != 'single':
+        raise ValueError(f"executor {kind!r}: expected one of {', '.join(EXECUTORS)}")
+    return SingleThreadedExecutor()
 
 
 ACK_TIMEOUT_S = 5.0

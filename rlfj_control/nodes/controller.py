@@ -19,6 +19,7 @@ the watchdog holds zero torque, WARN while rejections are recent or before the f
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any
@@ -32,13 +33,15 @@ from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_control.core.supervision import REASONS, Rejections, StampGate, Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR, OK, RECENT_S,
-                                       STREAM_QOS, WARN, declare_parameters, diagnostic_array,
-                                       diagnostic_status, spin_node)
+from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR,
+                                       OK, RECENT_S, STREAM_QOS, WARN, CountedPublisher,
+                                       declare_parameters, diagnostic_array, diagnostic_status,
+                                       spin_node)
 from diagnostic_msgs.msg import DiagnosticArray
 from rlfj_msgs.msg import ControllerState, MotorCommand
 
 MAX_UNPAIRED = 100   # samples kept while waiting for the other half of a snapshot
+LOG_THROTTLE_S = 1.0  # rejections of one reason are logged at most this often
 
 
 class ControllerNode(Node):
@@ -51,25 +54,24 @@ class ControllerNode(Node):
         self.configure(declare_parameters(self, CONTROLLER_PARAMS, on_change=self.stage))
         self.gate = StampGate()
         self.rejections = Rejections()
+        self._logged_at: dict[str, float] = {}     # last log of each rejection reason
         self.zero_commands = 0
         self.new_time_bases = 0
         self.source_gone = False
         self._plant_nodes: set = set()
         self._rebase = False
-        self._lag = [0.0, 0.0, 0]          # input lag over the diagnostics period: max, sum, n
         self.samples = 0
         self.received = 0
         self.non_finite = 0
         self._links: dict[int, tuple] = {}
         self._motors: dict[int, tuple] = {}
         self._last: tuple[int, MotorCommand, ControllerState] | None = None
-        self.pub_cmd = self.create_publisher(MotorCommand, wire.MOTOR_COMMANDS, STREAM_QOS)
-        self.pub_state = self.create_publisher(ControllerState, wire.CONTROLLER_STATE, STREAM_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
-        self.create_subscription(wire.JointState, wire.JOINT_STATES,
-                                 lambda msg, info: self.on_links(msg, info), STREAM_QOS)
-        self.create_subscription(wire.JointState, wire.MOTOR_STATES,
-                                 lambda msg, info: self.on_motors(msg, info), STREAM_QOS)
+        self.pub_cmd = CountedPublisher(self, MotorCommand, wire.MOTOR_COMMANDS, STREAM_QOS)
+        self.pub_state = CountedPublisher(self, ControllerState, wire.CONTROLLER_STATE,
+                                          STREAM_QOS)
+        self.pub_diag = CountedPublisher(self, DiagnosticArray, DIAGNOSTICS, 10)
+        self.create_subscription(wire.JointState, wire.JOINT_STATES, self.on_links, CONTROL_QOS)
+        self.create_subscription(wire.JointState, wire.MOTOR_STATES, self.on_motors, CONTROL_QOS)
         self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s, self.check_watchdog)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         p = self.params
@@ -104,9 +106,13 @@ class ControllerNode(Node):
         return self.rejections.total
 
     def _reject(self, exc: wire.MessageRejected) -> None:
-        total = self.rejections.add(exc.reason, time.monotonic())
-        self.get_logger().warn(f'rejected ({exc.reason}): {exc} ({total} so far)',
-                               throttle_duration_sec=1.0)
+        """Count a rejection; log it, at most once a second per reason (whatever order the
+        executor hands the topics' messages over in, each reason is seen in the log)."""
+        now = time.monotonic()
+        total = self.rejections.add(exc.reason, now)
+        if now - self._logged_at.get(exc.reason, -math.inf) >= LOG_THROTTLE_S:
+            self._logged_at[exc.reason] = now
+            self.get_logger().warn(f'rejected ({exc.reason}): {exc} ({total} so far)')
 
     def _check_stamp(self, topic: str, ns: int) -> None:
         """Raise MessageRejected for a stale or backwards stamp; after a watchdog trip such a
@@ -126,16 +132,7 @@ class ControllerNode(Node):
         raise wire.MessageRejected(f'{topic}: stamp {wire.seconds_text(ns)} is older than '
                                    f'{what} ({wire.seconds_text(last)})', reason)
 
-    def _note_lag(self, info) -> None:
-        """Wall-clock time from publication to processing: grows when a queue grows."""
-        if info is None:
-            return
-        lag = (time.time_ns() - info['source_timestamp']) * 1e-9
-        self._lag[0] = max(self._lag[0], lag)
-        self._lag[1] += lag
-        self._lag[2] += 1
-
-    def _read_state(self, msg: wire.JointState, names: list, topic: str, info):
+    def _read_state(self, msg: wire.JointState, names: list, topic: str):
         """(stamp ns, position, velocity) of a valid state message in configured order, or
         None after rejecting and counting it."""
         ns = stamp_ns(msg.header.stamp)
@@ -147,18 +144,17 @@ class ControllerNode(Node):
         except wire.MessageRejected as exc:
             self._reject(exc)
             return None
-        self._note_lag(info)
         self.gate.accept(topic, ns)
         return ns, position, velocity
 
-    def on_links(self, msg: wire.JointState, info=None) -> None:
-        state = self._read_state(msg, self.joints, wire.JOINT_STATES, info)
+    def on_links(self, msg: wire.JointState) -> None:
+        state = self._read_state(msg, self.joints, wire.JOINT_STATES)
         if state is not None:
             ns, q, dq = state
             self._arrived(self._links, ns, (q, dq))
 
-    def on_motors(self, msg: wire.JointState, info=None) -> None:
-        state = self._read_state(msg, self.motors, wire.MOTOR_STATES, info)
+    def on_motors(self, msg: wire.JointState) -> None:
+        state = self._read_state(msg, self.motors, wire.MOTOR_STATES)
         if state is not None:
             ns, qm, dqm = state
             half = len(self.motors) // 2
@@ -286,8 +282,6 @@ class ControllerNode(Node):
             level, message = WARN, f'rejecting state messages ({self.rejected} so far)'
         else:
             level, message = OK, 'controlling'
-        lag_max, lag_sum, lag_n = self._lag
-        self._lag = [0.0, 0.0, 0]
         values = {
             'answered': self.samples, 'received': self.received,
             'last_answered_stamp_s': -1.0 if self.gate.answered is None
@@ -298,8 +292,6 @@ class ControllerNode(Node):
             'watchdog_trips': wd.trips, 'zero_commands': self.zero_commands,
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
-            'input_lag_max_ms': lag_max * 1e3,
-            'input_lag_mean_ms': lag_sum / lag_n * 1e3 if lag_n else 0.0,
         }
         return diagnostic_status('controller', level, message, values)
 

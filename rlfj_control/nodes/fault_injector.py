@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rlfj_control.core.params import FAULT_INJECTOR_PARAMS, ParameterError
 from rlfj_control.core.timebase import set_stamp, to_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import EVENT_QOS, declare_parameters, spin_node
+from rlfj_control.nodes.common import EVENT_QOS, CountedPublisher, declare_parameters, spin_node
 from rlfj_msgs.msg import FaultEvent
 from rlfj_msgs.srv import ActuatorFault
 
@@ -76,7 +76,7 @@ class FaultInjectorNode(Node):
                     if e.strip()]
         self.failed: set[tuple[str, int]] = set()      # as announced on /fault_events
         self.requested: dict[tuple[str, int], bool] = {}   # the latest request: fail?
-        self.pub = self.create_publisher(FaultEvent, wire.FAULT_REQUESTS, EVENT_QOS)
+        self.pub = CountedPublisher(self, FaultEvent, wire.FAULT_REQUESTS, EVENT_QOS)
         self.create_subscription(FaultEvent, wire.FAULT_EVENTS, self.on_event, EVENT_QOS)
         self.create_service(ActuatorFault, '/fail_actuator',
                             lambda req, res: self.on_call(req, res, True))

@@ -12,6 +12,12 @@ Timing (parameter ``mode``):
   when none has arrived for ``command_timeout_s`` (wall clock) it applies zero torque until one
   does (a crashed controller must not leave its last torque on), and says so in the log.
 
+Loop figures (logged at the end of the run and on /diagnostics): the latency from publishing a
+sample to receiving the command that answers it (p50, p99, max), the wall time of the run and
+its real-time factor, and in realtime the periods missed (no answer to a sample before the next
+tick) and the periods the wall-clock timer slipped (ticks that came too late to be taken: the
+simulated time falls behind the wall clock by that many periods).
+
 /diagnostics (1 Hz): 'plant' (timing, commands, the command timeout) and 'plant: actuators'
 (the failed actuators of every joint; ERROR when both actuators of a joint are failed).
 """
@@ -27,18 +33,21 @@ from rosgraph_msgs.msg import Clock
 from diagnostic_msgs.msg import DiagnosticArray
 
 from rlfj_control.core.params import PLANT_PARAMS
-from rlfj_control.core.supervision import Watchdog
+from rlfj_control.core.supervision import LatencyHistogram, Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns, to_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR, EVENT_QOS, OK,
-                                       RECENT_S, STREAM_QOS, WARN, declare_parameters,
-                                       diagnostic_array, diagnostic_status, spin_node)
+from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR,
+                                       EVENT_QOS, OK, RECENT_S, STREAM_QOS, WARN,
+                                       CountedPublisher, declare_parameters, diagnostic_array,
+                                       diagnostic_status, spin_node)
 from rlfj_msgs.msg import FaultEvent, MotorCommand
 
 from ..plant import FaultAction, Plant
 
 START_GRACE_S = 0.5      # after the subscribers appear, let endpoint matching finish
 RESEND_AFTER_S = 2.0     # lockstep: re-publish a sample whose answer has not come
+END_LINGER_S = 0.2       # spin after destroying the command subscription (end_command_stream)
+SENT_RING = 4096         # publish times kept for the latency of late answers (samples)
 
 
 class PlantNode(Node):
@@ -53,7 +62,8 @@ class PlantNode(Node):
         self.motors = wire.motor_names(self.joints)
         self.lockstep = p['mode'] == 'lockstep'
         self.steps = int(round(p['duration_s'] / p['dt_s'])) if p['duration_s'] > 0 else None
-        self.done = False
+        self.done = False                     # spin_node stops spinning
+        self.ended = False                    # the run is over (done follows, END_LINGER_S)
         self.exit_status = 0
         self.rejected = 0
         self.missed = 0                       # realtime: periods without a fresh command
@@ -62,18 +72,24 @@ class PlantNode(Node):
         self._started = False
         self._ready_since = None
         self._published_at = 0.0
+        self._started_at = None               # wall clock (monotonic) of sample 0
+        self._ended_at = None
+        self.latency = LatencyHistogram()     # sample published -> its command received
+        self._period_latency = [0.0, 0.0, 0]  # over the diagnostics period: max, sum, n
+        self._sent_k = np.full(SENT_RING, -1, dtype=np.int64)
+        self._sent_t = np.zeros(SENT_RING)
         timeout = p['command_timeout_s']
         self.command_watchdog = Watchdog(timeout) if timeout > 0 and not self.lockstep else None
         self._rejected_at: float | None = None
-        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.pub_diag = CountedPublisher(self, DiagnosticArray, DIAGNOSTICS, 10)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
 
-        self.pub_links = self.create_publisher(wire.JointState, wire.JOINT_STATES, STREAM_QOS)
-        self.pub_motors = self.create_publisher(wire.JointState, wire.MOTOR_STATES, STREAM_QOS)
-        self.pub_clock = self.create_publisher(Clock, wire.CLOCK, STREAM_QOS)
-        self.pub_events = self.create_publisher(FaultEvent, wire.FAULT_EVENTS, EVENT_QOS)
+        self.pub_links = CountedPublisher(self, wire.JointState, wire.JOINT_STATES, STREAM_QOS)
+        self.pub_motors = CountedPublisher(self, wire.JointState, wire.MOTOR_STATES, STREAM_QOS)
+        self.pub_clock = CountedPublisher(self, Clock, wire.CLOCK, STREAM_QOS)
+        self.pub_events = CountedPublisher(self, FaultEvent, wire.FAULT_EVENTS, EVENT_QOS)
         self.sub_commands = self.create_subscription(MotorCommand, wire.MOTOR_COMMANDS,
-                                                     self.on_command, STREAM_QOS)
+                                                     self.on_command, CONTROL_QOS)
         self.create_subscription(FaultEvent, wire.FAULT_REQUESTS, self.on_fault_request,
                                  EVENT_QOS)
         self._wait_timer = self.create_timer(0.05, self.wait_to_start)
@@ -106,6 +122,7 @@ class PlantNode(Node):
         self._wait_timer.cancel()
         self._started = True
         self.get_logger().info('subscribers present: starting at t = 0')
+        self._started_at = time.monotonic()
         self.publish_sample()
         if self.lockstep:
             self.create_timer(RESEND_AFTER_S / 4, self.resend_if_stuck)
@@ -135,6 +152,43 @@ class PlantNode(Node):
         set_stamp(clock.clock, ns)
         self.pub_clock.publish(clock)
         self._published_at = time.monotonic()
+        slot = plant.k % SENT_RING
+        self._sent_k[slot] = plant.k
+        self._sent_t[slot] = self._published_at
+
+    def note_answer(self, ns: int, now: float) -> None:
+        """Latency of the first command answering the sample stamped ``ns``."""
+        k = int(round(from_ns(ns) / self.plant.dt))
+        slot = k % SENT_RING
+        if k >= 0 and self._sent_k[slot] == k:
+            latency = now - self._sent_t[slot]
+            self.latency.add(latency)
+            period = self._period_latency
+            period[0] = max(period[0], latency)
+            period[1] += latency
+            period[2] += 1
+            self._sent_k[slot] = -1
+
+    def slipped(self, now: float) -> int:
+        """Realtime: periods the timer skipped so far (the simulated time behind the wall
+        clock, in periods); 0 in lockstep or before the start."""
+        if self.lockstep or self._started_at is None:
+            return 0
+        end = self._ended_at if self._ended_at is not None else now
+        return max(0, int((end - self._started_at) / self.plant.dt) - self.plant.k)
+
+    def loop_report(self) -> str:
+        """The loop figures of the run so far, one line."""
+        now = time.monotonic()
+        wall = (self._ended_at or now) - (self._started_at or now)
+        lat = self.latency.summary_ms()
+        text = (f'{wall:.3f} s of wall time for {self.plant.t:g} s (real-time factor '
+                f'{self.plant.t / wall if wall > 0 else float("nan"):.3f}); command latency '
+                f'p50 {lat["p50_ms"]:.3f} ms, p99 {lat["p99_ms"]:.3f} ms, max '
+                f'{lat["max_ms"]:.3f} ms over {lat["n"]} command(s)')
+        if not self.lockstep:
+            text += f'; timer slipped {self.slipped(now)} period(s)'
+        return text
 
     def finished(self) -> bool:
         return self.steps is not None and self.plant.k >= self.steps
@@ -142,10 +196,12 @@ class PlantNode(Node):
     def advance(self, u1: np.ndarray, u2: np.ndarray) -> None:
         """Hold (u1, u2) over one period, then publish the next sample (or stop at the end)."""
         if self.finished():
+            self._ended_at = time.monotonic()
             self.get_logger().info(f'run complete at t = {self.plant.t:g} s '
                                    f'({self.rejected} command(s) rejected, '
                                    f'{self.missed} period(s) missed)')
-            self.done = True
+            self.get_logger().info(f'loop: {self.loop_report()}')
+            self.ended = True
             self.end_command_stream()
             return
         self.plant.step(u1, u2)
@@ -155,12 +211,23 @@ class PlantNode(Node):
         """At the end of the run: stop taking commands (the subscription goes at once; the
         state publishers stay until every reader has acknowledged the last sample). The
         controller sees that the node which published its states takes no more commands: the
-        run ended, and its watchdog has nothing to command."""
-        self.destroy_subscription(self.sub_commands)
+        run ended, and its watchdog has nothing to command.
+
+        The subscription is destroyed from a timer, not inside its own callback, and the node
+        spins END_LINGER_S longer: the EventsExecutor lets go of a destroyed entity (and the
+        graph loses it) only while it spins, after the callback that destroyed it returned.
+        """
+        def destroy() -> None:
+            once.cancel()
+            self.destroy_subscription(self.sub_commands)
+            self.create_timer(END_LINGER_S, lambda: setattr(self, 'done', True))
+        once = self.create_timer(0.0, destroy)
 
     def on_command(self, msg: MotorCommand) -> None:
-        if not self._started or self.done:
+        if not self._started or self.ended:
             return
+        ns = stamp_ns(msg.header.stamp)
+        self.note_answer(ns, time.monotonic())
         try:
             order = wire.order_of(msg.joint_names, self.joints, wire.MOTOR_COMMANDS)
             n = len(self.joints)
@@ -172,7 +239,7 @@ class PlantNode(Node):
             self.get_logger().warn(f'rejected: {exc} ({self.rejected} so far)',
                                    throttle_duration_sec=1.0)
             return
-        answers_current = stamp_ns(msg.header.stamp) == to_ns(self.plant.t)
+        answers_current = ns == to_ns(self.plant.t)
         if self.lockstep:
             if answers_current:          # a late answer to an earlier sample is ignored
                 self.advance(u1, u2)
@@ -197,7 +264,7 @@ class PlantNode(Node):
                 f'{wd.timeout_s:g}) at t = {self.plant.t:.3f} s: applying zero torque')
 
     def realtime_tick(self) -> None:
-        if self.done:
+        if self.ended:
             return
         self.check_command_timeout()
         if not self._answered:
@@ -207,7 +274,7 @@ class PlantNode(Node):
 
     def resend_if_stuck(self) -> None:
         """Lockstep: a sample unanswered for RESEND_AFTER_S is published again."""
-        if not self.done and time.monotonic() - self._published_at > RESEND_AFTER_S:
+        if not self.ended and time.monotonic() - self._published_at > RESEND_AFTER_S:
             self.get_logger().warn(
                 f'no command for t = {self.plant.t:.3f} s in {RESEND_AFTER_S} s: publishing '
                 'the sample again', throttle_duration_sec=10.0)
@@ -240,13 +307,21 @@ class PlantNode(Node):
             level, message = WARN, 'no command: zero torque applied'
         elif recent:
             level, message = WARN, f'rejecting commands ({self.rejected} so far)'
-        elif self.done:
+        elif self.ended:
             level, message = OK, 'run complete'
         else:
             level, message = OK, 'running' if self._started else 'waiting for subscribers'
+        lat = self.latency.summary_ms()
+        period_max, period_sum, period_n = self._period_latency
+        self._period_latency = [0.0, 0.0, 0]
         timing = diagnostic_status('plant', level, message, {
             'mode': self.params['mode'], 't_s': self.plant.t, 'steps': self.plant.k,
-            'missed_periods': self.missed, 'rejected_commands': self.rejected,
+            'missed_periods': self.missed, 'slipped_periods': self.slipped(now),
+            'latency_p50_ms': lat['p50_ms'], 'latency_p99_ms': lat['p99_ms'],
+            'latency_max_ms': lat['max_ms'],
+            'period_latency_max_ms': period_max * 1e3,
+            'period_latency_mean_ms': period_sum / period_n * 1e3 if period_n else 0.0,
+            'rejected_commands': self.rejected,
             'command_timeout_s': self.params['command_timeout_s'],
             'command_timed_out': timed_out, 'command_timeouts': 0 if wd is None else wd.trips})
         level, message, per_joint = self.actuator_report()

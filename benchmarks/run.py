@@ -1,0 +1,389 @@
+"""The benchmark of issue 5: loop rate, latency, lockstep speed, controller cost, recorder loss,
+memory; every figure printed with its conditions and target, and written as JSON.
+
+    bash scripts/benchmark.sh [--seconds 60] [--json FILE] [--only floor,law,lockstep,realtime]
+
+1. floor: a bare rclpy ping-pong between two processes (benchmarks.pingpong), at 1 kHz and in
+   lockstep, with the nodes' executor and transports and with rclpy's defaults: the floor of
+   Python over DDS here; every latency below is also given as a ratio to it.
+2. law: one step of the controller's law in-process, n = 1 and n = 7, for config/tuned.yaml's
+   law and the paper's ('zero'), with a profile of where the time goes (pyinstrument).
+3. lockstep: plant + controller processes, 1 ms step, 10 s of simulated time: the real-time
+   factor for the paper's single link, n = 2 and n = 7 joints ('single_link' joints), and
+   tuned.yaml's law at n = 1.
+4. realtime: the whole system (bringup: recorder, controller, fault injector, plant) in
+   realtime at 1 kHz for --seconds (60): latency from the plant publishing a sample to the
+   plant receiving the command that answers it (the plant's own histogram), missed periods
+   (the plant's counters and the bag's stamps), recorder loss (published against recorded per
+   topic), resident size of each node at 10 s and at the end. Run for tuned.yaml (the main
+   command's configuration) and paper.yaml (the paper's 'zero' law).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.system import (CONFIG, ROOT, Proc, counts, loop_figures, node_env, node_pids,
+                               sample_nodes, with_joints, write_params)
+from benchmarks.procs import conditions
+
+TARGETS = {
+    'realtime_latency_p99_ms': 1.0,
+    'realtime_missed_percent': 0.1,
+    'lockstep_real_time_factor': 3.0,
+    'law_step_us_n1': 30.0,
+    'law_step_us_n7': 100.0,
+    'recorder_lost': 0,
+    'rss_growth_percent': 5.0,
+}
+
+RESULTS: list[dict] = []
+FLOOR: dict = {}
+
+
+def figure(name: str, value, unit: str, conditions_: dict, target: str = '',
+           passed: bool | None = None, **extra) -> dict:
+    """Print one figure with its conditions (and ratio to the floor), keep it for the JSON."""
+    rec = {'figure': name, 'value': value, 'unit': unit, 'conditions': conditions_,
+           'target': target, 'passed': passed, **extra}
+    RESULTS.append(rec)
+    verdict = '' if passed is None else ('  PASS' if passed else '  MISS')
+    text = f'{value:.4g}' if isinstance(value, float) else str(value)
+    ratio = f"  ({extra['ratio_to_floor']:.2f} x floor)" if 'ratio_to_floor' in extra else ''
+    tgt = f'  [target {target}]' if target else ''
+    cond = ', '.join(f'{k} {v}' for k, v in conditions_.items() if k != 'load')
+    shown = f"      ({cond}; load {conditions_.get('load', load_text())})" \
+        if cond != _LAST_CONDITIONS[0] else ''
+    _LAST_CONDITIONS[0] = cond
+    print(f'  {name:<44} {text:>10} {unit:<6}{ratio}{tgt}{verdict}' + (f'\n{shown}' if shown
+                                                                     else ''), flush=True)
+    return rec
+
+
+_LAST_CONDITIONS = ['']       # a figure's conditions are printed when they change
+
+
+def load_text() -> str:
+    return ' '.join(f'{x:.2f}' for x in os.getloadavg())
+
+
+# --- 1. floor ------------------------------------------------------------------------------
+def pingpong(workdir: Path, executor: str, transport: str, mode: str, seconds: float) -> dict:
+    env = node_env(workdir) if transport == 'shm' else dict(node_env(workdir))
+    if transport == 'udp':
+        env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    argv = [sys.executable, '-m', 'benchmarks.pingpong']
+    echo = Proc(argv + ['echo', '--executor', executor], env)
+    ping = Proc(argv + ['ping', '--executor', executor, '--mode', mode, '--seconds',
+                        str(seconds)], env)
+    try:
+        ping.proc.wait(seconds + 90)
+    finally:
+        ping.stop()
+        echo.stop()
+    line = [ln for ln in ping.lines if ln.startswith('{')]
+    if not line:
+        raise RuntimeError('ping-pong gave no result:\n' + ping.text() + echo.text())
+    return json.loads(line[-1])
+
+
+def run_floor(workdir: Path, seconds: float) -> None:
+    print(f'\n[1] floor: bare rclpy ping-pong between two processes (load {load_text()})')
+    for executor, transport in (('single', 'udp'), ('events', 'shm')):
+        cond = {'executor': executor, 'transport': transport + (
+            ' (rmw_fastrtps LOCALHOST default)' if transport == 'udp' else
+            ' (bringup\'s profile)'), 'msg': 'JointState -> MotorCommand', 'joints': 1}
+        r = pingpong(workdir, executor, transport, 'rate', seconds)
+        c = {**cond, 'rate_hz': 1000, 'samples': r['sent'], 'answered': r['answered'],
+             'load': load_text()}
+        figure(f'floor_rtt_p50_ms[{executor},{transport}]', r['rtt_p50_ms'], 'ms', c)
+        figure(f'floor_rtt_p99_ms[{executor},{transport}]', r['rtt_p99_ms'], 'ms', c)
+        figure(f'floor_rtt_max_ms[{executor},{transport}]', r['rtt_max_ms'], 'ms', c)
+        FLOOR[(executor, transport)] = r
+        r = pingpong(workdir, executor, transport, 'lockstep', min(seconds, 5.0))
+        figure(f'floor_lockstep_round_trips_per_s[{executor},{transport}]',
+               r['round_trips_per_s'], '1/s', {**cond, 'seconds': round(r['wall_s'], 2),
+                                               'load': load_text()},
+               lockstep_rtf_cap=r['round_trips_per_s'] / 1000.0)
+        FLOOR[(executor, transport, 'lockstep')] = r
+
+
+def ratio(value_ms: float, key: str) -> dict:
+    f = FLOOR.get(('events', 'shm'))
+    if not f:
+        return {}
+    return {'ratio_to_floor': value_ms / f[key], 'floor_ms': f[key]}
+
+
+# --- 2. law --------------------------------------------------------------------------------
+def law_steps(config: Path, n: int, steps: int):
+    """Closed loop in-process (plant and law, no ROS): the time of each law step [s]."""
+    from rlfj_control.core.config import node_params
+    from rlfj_control.core.law import make_law
+    from rlfj_sim.plant import Plant
+
+    data = with_joints(config, n)
+    path = write_params(data, Path(tempfile.mkdtemp(prefix='rlfj_bench_')) / 'p.yaml')
+    plant = Plant.from_params(node_params(path, 'plant'))
+    law = make_law(node_params(path, 'controller'))
+    times = np.empty(steps)
+    for k in range(steps):
+        q, dq, qm1, dqm1, qm2, dqm2 = plant.blocks()
+        t0 = time.perf_counter()
+        out = law.step(plant.t, q, dq, qm1, dqm1, qm2, dqm2)
+        times[k] = time.perf_counter() - t0
+        plant.step(*out.u_m)
+    return times, law, plant
+
+
+def profile_law(law, plant, steps: int, top: int = 8) -> list[dict]:
+    """Where one law step's time goes: self time per function (pyinstrument), the top ones."""
+    from pyinstrument import Profiler
+
+    q, dq, qm1, dqm1, qm2, dqm2 = plant.blocks()
+    profiler = Profiler(interval=0.0001)
+    profiler.start()
+    for k in range(steps):
+        law.step(plant.t + k * 1e-3, q, dq, qm1, dqm1, qm2, dqm2)
+    session = profiler.stop()
+    selfs: dict[str, float] = {}
+
+    def walk(frame) -> None:          # '[self]' and the like are pyinstrument's own frames
+        if not frame.function.startswith('['):
+            key = f'{frame.function} ({Path(frame.file_path or "?").name}:{frame.line_no})'
+            selfs[key] = selfs.get(key, 0.0) + frame.total_self_time
+        for child in frame.children:
+            walk(child)
+    walk(session.root_frame())
+    total = sum(selfs.values()) or 1.0
+    return [{'function': k, 'share': v / total, 'us_per_step': v / steps * 1e6}
+            for k, v in sorted(selfs.items(), key=lambda kv: -kv[1])[:top]]
+
+
+def run_law(steps: int, tuned_n7: bool) -> None:
+    print(f'\n[2] law: one step in-process (load {load_text()})')
+    for label, config in (('tuned', CONFIG / 'tuned.yaml'), ('paper', CONFIG / 'paper.yaml')):
+        for n in (1, 7):
+            if (label, n) == ('tuned', 7) and not tuned_n7:
+                print('  law_step_median_us[tuned,n=7]: skipped (--tuned-n7 to run it): '
+                      "building tuned.yaml's law for 7 joints takes minutes "
+                      '(bounds.inertia_extremes evaluates 3^(2n) = 4.8e6 parameter points)')
+                continue
+            times, law, plant = law_steps(config, n, steps)
+            us = times[steps // 10:] * 1e6          # without the first (warm-up) steps
+            target = TARGETS[f'law_step_us_n{n}']
+            cond = {'config': config.name, 'law': type(law).__name__, 'joints': n,
+                    'steps': len(us), 'closed loop with the plant': 'yes',
+                    'load': load_text()}
+            med = float(np.median(us))
+            figure(f'law_step_median_us[{label},n={n}]', med, 'us', cond, f'<= {target:g} us',
+                   med <= target, p99_us=float(np.percentile(us, 99)),
+                   mean_us=float(us.mean()))
+            prof = profile_law(law, plant, min(steps, 1000))
+            RESULTS[-1]['profile'] = prof
+            print('      where the time goes (pyinstrument, self time; us per step under the '
+                  'profiler):')
+            for p in prof:
+                print(f"        {p['share'] * 100:5.1f} %  {p['us_per_step']:8.1f} us  "
+                      f"{p['function']}")
+
+
+# --- 3. lockstep ---------------------------------------------------------------------------
+def lockstep_run(workdir: Path, config: Path, n: int, seconds: float) -> dict:
+    data = with_joints(config, n, plant={'mode': 'lockstep', 'duration_s': float(seconds),
+                                         'start_subscribers': 1},
+                       controller={'watchdog_s': 1.0})
+    params = write_params(data, workdir / f'lockstep_{config.stem}_{n}.yaml')
+    env = node_env(workdir)
+    argv = ['--ros-args', '--params-file', str(params)]
+    controller = Proc(['controller', *argv], env)
+    plant = Proc(['plant', *argv], env)
+    try:
+        plant.wait_for(r'loop: ', seconds * 60 + 120)
+        plant.proc.wait(30)
+    finally:
+        plant.stop()
+        controller.stop()
+    return loop_figures(plant.text())
+
+
+def run_lockstep(workdir: Path, seconds: float) -> None:
+    print(f'\n[3] lockstep: plant + controller processes, 1 ms step (load {load_text()})')
+    target = TARGETS['lockstep_real_time_factor']
+    cap = FLOOR.get(('events', 'shm', 'lockstep'), {}).get('round_trips_per_s')
+    for label, config, n in (('paper', CONFIG / 'paper.yaml', 1),
+                             ('paper', CONFIG / 'paper.yaml', 2),
+                             ('paper', CONFIG / 'paper.yaml', 7),
+                             ('tuned', CONFIG / 'tuned.yaml', 1)):
+        r = lockstep_run(workdir, config, n, seconds)
+        cond = {'config': config.name, 'model': 'single_link', 'joints': n,
+                'simulated_s': r['sim_s'], 'wall_s': r['wall_s'], 'executor': 'events',
+                'transport': 'shm', 'recorder': 'no', 'load': load_text()}
+        extra = {'latency_p50_ms': r['latency_p50_ms'], 'latency_p99_ms': r['latency_p99_ms']}
+        if cap:
+            extra['floor_cap_rtf'] = cap / 1000.0
+        figure(f'lockstep_real_time_factor[{label},n={n}]', r['real_time_factor'], 'x', cond,
+               f'>= {target:g} (paper, n=1)' if (label, n) == ('paper', 1) else '',
+               r['real_time_factor'] >= target if (label, n) == ('paper', 1) else None,
+               **extra)
+        if cap:
+            print(f'      the bare ping-pong allows at most {cap / 1000.0:.2f} x; step = round '
+                  f"trip p50 {r['latency_p50_ms']:.3f} ms + the plant's own work")
+
+
+# --- 4. realtime ---------------------------------------------------------------------------
+def bag_missed(bag: Path, dt: float) -> dict:
+    """Missed periods by the bag's stamps: samples without the command answering them, and
+    periods the plant skipped (its receive times in the bag span more periods than samples)."""
+    from rlfj_control.bag.reader import read_bag
+
+    data = read_bag(bag, require=('/joint_states', '/motor_commands'))
+    js = data.joint_states
+    answered = set(np.round(data.motor_commands.stamp / dt).astype(int))
+    ks = np.round(js.stamp / dt).astype(int)
+    unanswered = int(sum(1 for k in ks if k not in answered))
+    span = float(js.log_time[-1] - js.log_time[0])
+    skipped = max(0, int(round(span / dt)) + 1 - len(ks))
+    return {'samples': int(len(ks)), 'unanswered': unanswered, 'wall_span_s': span,
+            'skipped_periods': skipped, 'bag_counts': data.counts}
+
+
+def realtime_run(workdir: Path, label: str, config: Path, seconds: float,
+                 rss_at: float = 10.0) -> None:
+    dt = 1e-3
+    data = with_joints(config, 1, plant={'mode': 'realtime', 'duration_s': float(seconds)})
+    params = write_params(data, workdir / f'realtime_{label}.yaml')
+    bag = workdir / f'bag_realtime_{label}'
+    env = node_env(workdir)
+    bringup = Proc(['bringup', '--params-file', str(params), '--bag', str(bag),
+                    '--fail', f'joint1:2@{seconds / 2:g}'], env)
+    samples = {}
+    try:
+        pids = node_pids(bringup)
+        bringup.wait_for(r'starting at t = 0', 120)
+        t0 = time.monotonic()
+        first = sample_nodes(pids)
+        for at in sorted({min(rss_at, seconds - 1.0), seconds - 0.5}):
+            time.sleep(max(0.0, t0 + at - time.monotonic()))
+            samples[at] = sample_nodes(pids)
+        bringup.proc.wait(seconds * 3 + 120)
+    finally:
+        bringup.stop(60)
+    text = bringup.text()
+    loop = loop_figures(text)
+    published, recorded = counts(text)
+    missed = bag_missed(bag, dt)
+    load = load_text()
+    ats = sorted(samples)
+    wall = ats[-1]
+    cpu = {n: (samples[wall][n]['cpu_s'] - first[n]['cpu_s']) / wall for n in pids}
+    cond = {'config': config.name, 'mode': 'realtime', 'rate_hz': 1000, 'joints': 1,
+            'seconds': seconds, 'executor': 'events', 'transport': 'shm',
+            'nodes': 'plant, controller, fault_injector, recorder (every topic)',
+            'cpu_cores_used': {n: round(c, 2) for n, c in cpu.items()}, 'load': load}
+    print(f"      plant: {loop['commands']} commands, {loop.get('missed_periods')} missed, "
+          f"{loop.get('timer_slipped_periods')} slipped; wall {loop['wall_s']:.2f} s for "
+          f"{loop['sim_s']:g} s")
+    t = TARGETS['realtime_latency_p99_ms']
+    figure(f'realtime_latency_p99_ms[{label}]', loop['latency_p99_ms'], 'ms', cond,
+           f'<= {t:g} ms', loop['latency_p99_ms'] <= t,
+           p50_ms=loop['latency_p50_ms'], max_ms=loop['latency_max_ms'],
+           **ratio(loop['latency_p99_ms'], 'rtt_p99_ms'))
+    figure(f'realtime_latency_p50_ms[{label}]', loop['latency_p50_ms'], 'ms', cond,
+           **ratio(loop['latency_p50_ms'], 'rtt_p50_ms'))
+    periods = int(round(loop['sim_s'] / dt))
+    expected = periods + loop.get('timer_slipped_periods', 0)
+    node_missed = loop.get('missed_periods', 0) + loop.get('timer_slipped_periods', 0)
+    t = TARGETS['realtime_missed_percent']
+    pct = 100.0 * node_missed / max(expected, 1)
+    figure(f'realtime_missed_percent[{label}] (nodes)', pct, '%', cond, f'<= {t:g} %',
+           pct <= t, unanswered_in_time=loop.get('missed_periods'),
+           timer_slipped=loop.get('timer_slipped_periods'), wall_periods=expected)
+    bag_pct = 100.0 * (missed['unanswered'] + missed['skipped_periods']) / max(
+        missed['samples'] + missed['skipped_periods'], 1)
+    figure(f'realtime_missed_percent[{label}] (bag stamps)', bag_pct, '%', cond, f'<= {t:g} %',
+           bag_pct <= t, unanswered=missed['unanswered'],
+           skipped_periods=missed['skipped_periods'], samples=missed['samples'])
+    lost = {tp: published.get(tp, 0) - recorded.get(tp, 0) for tp in recorded}
+    total_lost = sum(lost.values())
+    figure(f'recorder_lost_messages[{label}]', total_lost, 'msgs', cond, '0', total_lost == 0,
+           published=published, recorded=recorded, lost_per_topic=lost,
+           bag_counts=missed['bag_counts'])
+    for n in pids:
+        r0, r1 = samples[ats[0]][n]['rss_mib'], samples[ats[-1]][n]['rss_mib']
+        growth = 100.0 * (r1 - r0) / r0
+        t = TARGETS['rss_growth_percent']
+        figure(f'rss_growth_percent[{label},{n}]', growth, '%',
+               {**cond, f'rss_at_{ats[0]:g}s_mib': round(r0, 1),
+                f'rss_at_{ats[-1]:g}s_mib': round(r1, 1)}, f'<= {t:g} %', growth <= t)
+
+
+def run_realtime(workdir: Path, seconds: float) -> None:
+    print(f'\n[4] realtime at 1 kHz, whole system, {seconds:g} s (load {load_text()})')
+    for label, config in (('tuned', CONFIG / 'tuned.yaml'), ('paper', CONFIG / 'paper.yaml')):
+        realtime_run(workdir, label, config, seconds)
+
+
+SECTIONS = ('floor', 'law', 'lockstep', 'realtime')
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='benchmark', description=__doc__.splitlines()[0])
+    ap.add_argument('--seconds', type=float, default=60.0,
+                    help='realtime run length per configuration [s] (default 60)')
+    ap.add_argument('--lockstep-seconds', type=float, default=10.0,
+                    help='simulated time of each lockstep run [s] (default 10)')
+    ap.add_argument('--floor-seconds', type=float, default=10.0,
+                    help='1 kHz ping-pong length [s] (default 10)')
+    ap.add_argument('--law-steps', type=int, default=3000)
+    ap.add_argument('--tuned-n7', action='store_true',
+                    help="also time tuned.yaml's law at n = 7 (its set-up takes minutes)")
+    ap.add_argument('--only', default=','.join(SECTIONS),
+                    help=f"comma-separated sections (default all: {','.join(SECTIONS)})")
+    ap.add_argument('--json', type=Path, default=None,
+                    help='JSON output (default bags/benchmark_<UTC time>.json)')
+    args = ap.parse_args(argv)
+    only = [s.strip() for s in args.only.split(',') if s.strip()]
+    bad = [s for s in only if s not in SECTIONS]
+    if bad or args.seconds < 12:
+        print(f'benchmark: unknown section(s) {bad}' if bad else
+              'benchmark: --seconds must be at least 12 (RSS is sampled at 10 s)',
+              file=sys.stderr)
+        return 2
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+    out = args.json or ROOT / 'bags' / f'benchmark_{stamp}.json'
+    cond = conditions()
+    print(f'benchmark {stamp}: {cond}')
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix='rlfj_bench_') as tmp:
+        workdir = Path(tmp)
+        if 'floor' in only:
+            run_floor(workdir, args.floor_seconds)
+        if 'law' in only:
+            run_law(args.law_steps, args.tuned_n7)
+        if 'lockstep' in only:
+            run_lockstep(workdir, args.lockstep_seconds)
+        if 'realtime' in only:
+            run_realtime(workdir, args.seconds)
+    judged = [r for r in RESULTS if r['passed'] is not None]
+    missed = [r['figure'] for r in judged if not r['passed']]
+    print(f'\n{len(judged) - len(missed)} of {len(judged)} targets met'
+          + (f"; missed: {', '.join(missed)}" if missed else '')
+          + f' ({time.monotonic() - t0:.0f} s, load at the end {load_text()})')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({'started': stamp, 'conditions': cond, 'targets': TARGETS,
+                               'figures': RESULTS}, indent=1, default=str))
+    print(f'JSON: {out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
