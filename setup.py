@@ -31,6 +31,7 @@ setup(
             'bag_reindex = rlfj_control.bag.reindex:main',
             'analyze = rlfj_control.analysis.cli:analyze_main',
             'compare = rlfj_control.analysis.cli:compare_main',
+            'tune = rlfj_control.tuning.tune:main',
         ],
     },
 )

@@ -9,7 +9,8 @@ plants over N samples is C P N steps. Candidates are the config's gains scaled b
 in [0.7, 1.3], plants seeded draws from the +/-``uncertainty`` box; the figures of every run are
 accumulated as in tuning. Prints the conditions (batch size, law, derivative_mode, cores, load
 average before and after) with the result; the issue 4 target is 1e6 steps/s for the 1-link
-model on this 2-core machine. Single-threaded numpy: one core does the work.
+model on this 2-core machine. ``--workers`` (default: one per core) splits the candidates over
+processes; the CPU time printed is that of this process and its workers.
 """
 from __future__ import annotations
 
@@ -36,6 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument('--plants', type=int, default=1)
     ap.add_argument('--duration', type=float, default=10.0, help='simulated time [s]')
     ap.add_argument('--fault', action='store_true', help='fail actuator 2 at 3 s')
+    ap.add_argument('--workers', type=int, default=os.cpu_count() or 1,
+                    help='processes the candidates are split over (default: one per core)')
     args = ap.parse_args(argv)
     pp = node_params(args.config, 'plant')
     cp = node_params(args.config, 'controller')
@@ -45,9 +48,12 @@ def main(argv=None) -> int:
     scales = sample_plants(len(pp['joints']), args.plants, 1, cp['uncertainty'])
     faults = [parse_fault(f'{j}:2@3.0', pp['joints']) for j in pp['joints']] if args.fault else []
     load0 = os.getloadavg()
-    w0, c0 = time.perf_counter(), time.process_time()
-    figs = simulate_batch(pp, cp, rows, scales, faults)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    def cpu_s():            # this process and its finished workers [s]
+        t = os.times()
+        return t.user + t.system + t.children_user + t.children_system
+    w0, c0 = time.perf_counter(), cpu_s()
+    figs = simulate_batch(pp, cp, rows, scales, faults, workers=args.workers)
+    wall, cpu = time.perf_counter() - w0, cpu_s() - c0
     load1 = os.getloadavg()
     samples = int(round(args.duration / pp['dt_s'])) + 1
     steps = args.candidates * args.plants * samples
@@ -56,7 +62,8 @@ def main(argv=None) -> int:
     print(f'batch {args.candidates} candidates x {args.plants} plants = '
           f'{args.candidates * args.plants} runs x {samples} samples ({args.duration:g} s)'
           f'{", actuator 2 fails at 3 s" if args.fault else ""}')
-    print(f'cores {os.cpu_count()} (numpy single-threaded), load average before '
+    print(f'cores {os.cpu_count()}, {args.workers} worker process(es) (numpy single-threaded '
+          'in each), load average before '
           f'{load0[0]:.2f} / after {load1[0]:.2f} (1 min)')
     print(f'wall {wall:.2f} s, cpu {cpu:.2f} s: {steps / wall:.3g} plant steps/s of wall time '
           f'({steps / cpu:.3g} per cpu second); finite runs {int(np.sum(figs["finite"]))}'

@@ -182,14 +182,23 @@ def figures_of_trace(trace: Trace, torque_limit) -> dict[str, np.ndarray]:
 
 def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarray,
                    faults: Sequence[FaultAction] = (),
-                   on_sample: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+                   on_sample: Callable[[int], None] | None = None,
+                   workers: int = 1) -> dict[str, np.ndarray]:
     """Figures (:class:`Figures`, each (C, P)) of C candidates (gain rows (C, 11),
     :data:`GAIN_COLUMNS`) on P plants (scales (P, 8, n) of :data:`UNCERTAIN` around the plant
     of ``pp``), all under the controller parameters ``cp`` otherwise, with ``faults``;
-    ``on_sample(k)`` after each sample k (progress)."""
+    ``on_sample(k)`` after each sample k (progress).
+
+    ``workers`` > 1 splits the candidates over that many processes (numpy runs on one core
+    each); the figures are those of one process, bit for bit, since no run's arithmetic depends
+    on the other runs of its batch."""
+    if workers < 1:
+        raise ValueError(f'workers must be >= 1, got {workers}')
     if cp['law'] != 'robust':
         raise ValueError(f"batch simulation tunes law 'robust'; the controller has law "
                          f"{cp['law']!r}")
+    if workers > 1 and len(rows) > 1:
+        return _simulate_split(pp, cp, rows, scales, faults, on_sample, workers)
     gains = gains_of_rows(rows)
     bp = plants_params(pp, scales)
     shape = (len(gains.alpha), len(scales))
@@ -203,3 +212,41 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
     with np.errstate(all='ignore'):          # a diverging candidate must not stop the others
         lockstep(plant, law, steps, observe)
     return figures.result()
+
+
+_PROGRESS = None        # per-worker count of finished samples (shared memory, set in workers)
+
+
+def _worker_init(progress) -> None:
+    global _PROGRESS
+    _PROGRESS = progress
+
+
+def _worker_run(i: int, pp, cp, rows, scales, faults) -> dict[str, np.ndarray]:
+    def done(k):
+        _PROGRESS[i] = k + 1
+    return simulate_batch(pp, cp, rows, scales, faults, done)
+
+
+def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[str, np.ndarray]:
+    """:func:`simulate_batch` with the candidate rows split over ``workers`` processes."""
+    import multiprocessing as mp
+    import time
+    chunks = np.array_split(np.asarray(rows, float), min(workers, len(rows)))
+    ctx = mp.get_context('fork')
+    progress = ctx.Array('q', len(chunks), lock=False)
+    reported = 0
+    with ctx.Pool(len(chunks), initializer=_worker_init, initargs=(progress,)) as pool:
+        jobs = [pool.apply_async(_worker_run, (i, pp, cp, chunk, scales, list(faults)))
+                for i, chunk in enumerate(chunks)]
+        while not all(j.ready() for j in jobs):
+            time.sleep(0.2)
+            if on_sample is not None:
+                for k in range(reported, min(progress)):
+                    on_sample(k)
+                reported = max(reported, min(progress))
+        parts = [j.get() for j in jobs]
+    if on_sample is not None:
+        for k in range(reported, min(progress)):
+            on_sample(k)
+    return {key: np.concatenate([part[key] for part in parts], axis=0) for key in parts[0]}

@@ -95,3 +95,20 @@ def test_bad_arguments_give_one_line_errors(call, words):
     with pytest.raises(ValueError, match=words) as exc:
         call(pp, cp)
     assert '\n' not in str(exc.value)
+
+
+def test_candidates_split_over_two_processes_give_the_same_figures():
+    pp = node_params(CONFIG / 'tuned.yaml', 'plant')
+    cp = node_params(CONFIG / 'tuned.yaml', 'controller')
+    pp['duration_s'] = 4.1                   # every window of the figures non-empty
+    faults = [parse_fault('joint1:2@3.0', pp['joints'])]
+    rows = candidates(cp, 3, seed=5)
+    scales = sample_plants(1, 2, seed=6, uncertainty=0.5)
+    seen = []
+    one = simulate_batch(pp, cp, rows, scales, faults)
+    two = simulate_batch(pp, cp, rows, scales, faults, seen.append, workers=2)
+    assert one.keys() == two.keys()
+    for key in one:
+        assert np.array_equal(one[key], two[key], equal_nan=True), key
+    assert seen == list(range(4101))         # progress: every sample once, in order
+    assert np.all(np.isfinite(one['rms_um1_4_10']))

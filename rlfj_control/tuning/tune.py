@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import copy
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -94,10 +95,10 @@ def faults_of(pp: Mapping):
 
 
 def evaluate(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarray,
-             progress=None) -> tuple[Scores, dict, dict]:
+             progress=None, workers: int = 1) -> tuple[Scores, dict, dict]:
     """(scores, figures both, figures fail) of candidate rows on plants ``scales``."""
-    both = simulate_batch(pp, cp, rows, scales, (), progress)
-    fail = simulate_batch(pp, cp, rows, scales, faults_of(pp), progress)
+    both = simulate_batch(pp, cp, rows, scales, (), progress, workers)
+    fail = simulate_batch(pp, cp, rows, scales, faults_of(pp), progress, workers)
     return score_figures(both, fail), both, fail
 
 
@@ -123,7 +124,7 @@ class TuneResult:
 
 
 def tune(pp: Mapping, cp: Mapping, candidates: int, rounds: int, plants: int, seed: int,
-         span: float, show_progress: bool = True) -> TuneResult:
+         span: float, show_progress: bool = True, workers: int = 1) -> TuneResult:
     """The search of the module docstring; all randomness from ``seed``."""
     if candidates < 1 or rounds < 1:
         raise ValueError(f'need at least 1 candidate and 1 round, got {candidates} and {rounds}')
@@ -148,7 +149,7 @@ def tune(pp: Mapping, cp: Mapping, candidates: int, rounds: int, plants: int, se
         else:
             rows[0] = best_row
         sc, both, fail = evaluate(pp, cp, rows, scales, lambda k: bar.update(1) if k % 100 == 99
-                                  else None)
+                                  else None, workers)
         all_rows.append(rows)
         all_rounds.append(np.full(candidates, r))
         results.append((sc, both, fail))
@@ -311,6 +312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                          'file; the figures need 10 s, a shorter run cuts their windows)')
     ap.add_argument('--no-ros', action='store_true', help='skip the ROS lockstep re-run')
     ap.add_argument('--no-progress', action='store_true')
+    ap.add_argument('--workers', type=int, default=os.cpu_count() or 1,
+                    help='processes the candidates are split over (default: one per core)')
     args = ap.parse_args(argv)
     if args.quick:
         args.candidates, args.rounds, args.plants = (QUICK['candidates'], QUICK['rounds'],
@@ -329,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f'--plants must be >= 1, got {args.plants}')
         t0 = time.perf_counter()
         res = tune(pp, cp, args.candidates, args.rounds, args.plants, args.seed, args.span,
-                   not args.no_progress)
+                   not args.no_progress, args.workers)
         wall = time.perf_counter() - t0
     except (ParameterError, ValueError) as exc:
         print(f'tune: {exc}', file=sys.stderr)
