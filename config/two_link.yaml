@@ -3,7 +3,8 @@
 # joint as in the paper, the (5.1) actuator values on every joint, (5.3) disturbances on every
 # joint and actuator. Trajectory: both joints move, q_d1 = pi/2 + 0.5 sin t (about the
 # horizontal), q_d2 = 0.5 sin 1.5 t (elbow). Controller as config/tuned.yaml, gains rescaled
-# for gamma_2 (3.16), which grows with m_U of the arm. Figures:
+# for gamma_2 (3.16), which grows with m_U of the arm; link level re-tuned for the arm's light
+# inertia direction (issue 3, period-2 chatter at the torque limit). Figures:
 # python -m rlfj_sim.check_issue3 --only two_link.
 /**:
   ros__parameters:
@@ -46,16 +47,29 @@ controller:
     derivative_mode: model         # u_L_dot, u_eta_dot from measured states + (3.42)
     startup_s: 1.0                 # start-up reference: windup built up over the first second
     rate_hz: 1000.0
-    alpha_per_s: 25.0              # link stiffness after a failure: 1/2 K_bar_1 S_L alpha
-    k_L: 39.0                      # 110 x 1.6875 / 4.77: the same rates as tuned.yaml
+    # Link level. The arm's M(q) has a light direction (lambda_min 0.113 kg m^2, ~(0.28, -0.96),
+    # mostly joint 2) 25 x lighter than its heavy one (2.83): with the scalar link slope S_L =
+    # (k_L gamma_2 + 2 s_L) / k_bar_TL the r_L loop runs at 1/2 S_L lambda_max(M^-1 K_bar_T),
+    # and the computed derivatives pass that rate on to the rotor velocities (the common mode
+    # of a joint's two rotors along the light direction). k_L = 39 with the cap of 50 gave
+    # S_L ~ 25: 2240 /s, a discrete eigenvalue of the 1 kHz loop at -0.96 (k_pi 10) to -1.05
+    # (k_pi 28), the period-2 chatter. S_L ~ 5.1 here: 450 /s (lambda dt 0.45), rotor mode
+    # (lambda_L + lambda_eta + lambda_pi) dt 0.67, eigenvalues along the run >= +0.38.
+    # alpha restores the stiffness 1/2 K_bar_1 S_L alpha ~ 6.4e3 N m/rad that carries the
+    # missing half of joint 1's load (~9.3 N m) after both actuators 2 fail: 1.5e-3 rad static,
+    # 2.3e-3 measured over [4, 10] s (the free rotor 2 still swinging).
+    # Check: python -m rlfj_control.core.sampled config/two_link.yaml (no 'nominal' warning).
+    alpha_per_s: 250.0             # link stiffness after a failure: 1/2 K_bar_1 S_L alpha
+    k_L: 5.0                       # link loop 450 /s in M's light direction (lambda dt 0.45)
     k_eta: [14.0, 14.0]            # 40 x 0.354
     k_pi: [28.0, 28.0]
     eps_L: 12.0                    # slopes 2 rho_L^2 / eps_L etc. realisable at 1 kHz
     eps_eta: [0.1, 0.1]
     eps_pi: [4.0, 4.0]
-    robust_slope_max: [50.0, 50.0, 50.0]
+    robust_slope_max: [15.0, 50.0, 50.0]   # link cap 15: s_L 13.6 along the trajectory
     smooth_norms: true             # required by 'model' (Remark 3.5)
-    sigma: 1.0e-2
+    sigma: 1.0                     # smooth |.| of rho_L: 1e-2 gave 3 ms kinks where a = ddq_d +
+                                   # alpha de_L crosses 0, spikes of ~100 N m through u_L_ddot
     uncertainty: 0.5               # +/-50 % on every uncertain parameter
     T_L_bound_Nm: 0.1
     T_m_bound_Nm: 0.1

@@ -106,6 +106,18 @@ def test_sampled_data_check_flags_the_paper_and_passes_tuned(paper, tuned):
     assert any('rate_hz >=' in x and 'nominal model' in x for x in slow)
 
 
+def test_sampled_check_takes_the_arms_light_inertia_direction():
+    """The 2-link arm's link loop is fastest along M's light eigen-direction (lambda_min 0.113
+    against 2.83): the link gains of e978bcb (k_L 39, cap 50) chattered at period 2 at 1 kHz and
+    must be flagged at the nominal model; config/two_link.yaml must not be."""
+    arm = node_params(CONFIG / 'two_link.yaml', 'controller')
+    assert not [x for x in sampled_data_warnings(arm) if 'nominal model' in x]
+    old = dict(arm, k_L=39.0, robust_slope_max=[50.0, 50.0, 50.0], alpha_per_s=25.0, sigma=1e-2)
+    w = sampled_data_warnings(old)
+    assert any(x.startswith('L level, nominal model') for x in w)
+    assert any(x.startswith('rotor 1 velocity, nominal model') for x in w)
+
+
 def test_baseline_is_motor_pd_plus_gravity_split_equally(tuned):
     p = dict(tuned, law='pd_gravity', pd_kp=[100.0], pd_kd=[10.0])
     law = make_law(p)

@@ -5,7 +5,9 @@ boundary-layer slope of its robust term plus the linear gain:
 
 * link level: u_L changes by S_L = (k_L gamma_2 + 2 s_L) / k_bar_TL per rad/s of r_L, with
   s_L = rho_L^2 / eps_L the slope of v_L / 2 (3.17); the link torque 1/2 K_bar_T S_L r_L acts
-  on M, so the r_L loop runs at lambda_L = 1/2 K_bar_T S_L / M [1/s];
+  on M, so the r_L loop runs at lambda_L = 1/2 S_L lambda_max(M^-1 K_bar_T) [1/s]: for an arm
+  the fastest direction is the lightest eigen-direction of M (the 2-link arm's is 25 x lighter
+  than its heaviest), taken over the desired trajectory;
 * eta level: eta_i_dot = -(k_eta_i gamma_2 + s_eta_i) eta_i + ..., s_eta_i = rho_eta_i^2 /
   eps_eta_i, so lambda_eta_i = k_eta_i gamma_2 + s_eta_i [1/s] (independent of the plant);
 * Pi level: J_i Pi_i_dot = -(k_pi_i gamma_2 + s_pi_i) Pi_i + ..., lambda_pi_i =
@@ -13,10 +15,16 @@ boundary-layer slope of its robust term plus the linear gain:
 
 Held for one sample period dt (ZOH), such a loop is a discrete pole near 1 - lambda dt: it
 oscillates for lambda dt > 1 and diverges for lambda dt > 2 (forward-Euler bound; the coupled
-cascade is less tolerant). :func:`sampled_data_warnings` warns where lambda dt exceeds
-``LIMIT`` (0.5) at the nominal model, and where it exceeds 1 at the worst corner of the
-uncertainty box (small M, J; large K_bar), and suggests the epsilon (or cap, or rate) that
-brings lambda dt to ``TARGET`` (0.25). The rho's are the law's own, evaluated along the desired
+cascade is less tolerant). With computed derivatives (derivative_mode 'model', 'corrected'),
+u_eta_dot in u_mi contains 1/2 u_L_ddot and k_eta gamma_2 eta_dot, which depend on the rotor
+velocity through dz_i: the rotor velocity then sees the link and eta gains too, and its
+one-sample gain is about (lambda_L + lambda_eta_i + lambda_pi_i) dt (measured on the 2-link
+arm: the common mode of the two rotors along M's light direction, a discrete eigenvalue at
+1 - (0.8 to 0.9) x that sum); it is checked against 1 (no oscillating mode) at the nominal
+model. :func:`sampled_data_warnings` warns where lambda dt exceeds ``LIMIT`` (0.5) at the
+nominal model, and where it exceeds 1 at the worst corner of the uncertainty box (small M, J;
+large K_bar), and suggests the epsilon (or cap, or rate) that brings lambda dt to ``TARGET``
+(0.25). The rho's are the law's own, evaluated along the desired
 trajectory with the nominal windup that holds it (zero tracking errors), so the check needs no
 simulation. For derivative_mode 'zero' it also flags the time-scale inversion the shortcut
 relies on: 1/2 u_L_dot is not in w_eta_i, so the eta loop must be faster than the link loop.
@@ -82,13 +90,15 @@ def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
         s = rho * rho / eps
         return s if c <= 0 else rho * rho / (eps + rho * rho / c)
 
-    KT_hat = float(np.min(nominal.act1.K_bar + nominal.act2.K_bar))
+    KT_hat = nominal.act1.K_bar + nominal.act2.K_bar
     KT_U = float(np.max(b.kbar_U[0] + b.kbar_U[1]))
-    M_hat = float(np.max(np.linalg.eigvalsh(
-        nominal.links.inertia(np.asarray(p['qd_offset_rad'], float)))))
+    # fastest direction of the nominal link loop along the trajectory: lambda_max(M^-1 K_bar_T)
+    q_d = np.array([s[1] for s in _ideal_states(p, law)])
+    MK = np.linalg.solve(nominal.links.inertia_b(q_d), np.diag(KT_hat)[None])
+    KM_hat = float(np.max(np.linalg.eigvals(MK).real))
     s_L = slope(rho_L, p['eps_L'], cap[0])
     S_L = (p['k_L'] * g2 + 2 * s_L) / kTL
-    out = {'L': dict(rho=rho_L, slope=s_L, nominal=0.5 * KT_hat * S_L / M_hat,
+    out = {'L': dict(rho=rho_L, slope=s_L, nominal=0.5 * S_L * KM_hat,
                      worst=0.5 * KT_U * S_L / b.m_L)}
     for i in (0, 1):
         s_e = slope(float(rho_e[i]), p['eps_eta'][i], cap[1])
@@ -99,7 +109,7 @@ def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
         out[f'pi_{i + 1}'] = dict(rho=float(rho_p[i]), slope=s_p,
                                   nominal=(p['k_pi'][i] * g2 + s_p) / J_hat,
                                   worst=(p['k_pi'][i] * g2 + s_p) / float(np.min(b.j_L[i])))
-    out['_'] = dict(gamma_2=g2, kbar_TL=kTL, KT_hat=KT_hat, KT_U=KT_U, M_hat=M_hat, m_L=b.m_L)
+    out['_'] = dict(gamma_2=g2, kbar_TL=kTL, KT_U=KT_U, KM_hat=KM_hat, m_L=b.m_L)
     return out
 
 
@@ -145,6 +155,16 @@ def sampled_data_warnings(p: Mapping) -> list[str]:
                 f'{level} level, {where}: lambda = {lam:.4g} /s, lambda dt = {lam * dt:.3g} > '
                 f'{scale:g} at {p["rate_hz"]:g} Hz (rho = {r["rho"]:.4g}); suggest {fix}, or '
                 f'rate_hz >= {lam / TARGET:.4g}')
+    if p['derivative_mode'] in ('model', 'corrected'):
+        for i in (1, 2):
+            lam = sum(rates[lv]['nominal'] for lv in ('L', f'eta_{i}', f'pi_{i}'))
+            if lam * dt > 2 * LIMIT:
+                warnings.append(
+                    f'rotor {i} velocity, nominal model: the computed derivatives feed the link '
+                    f'and eta gains through to u_m{i}: lambda_L + lambda_eta_{i} + lambda_pi_{i} = '
+                    f'{lam:.4g} /s, lambda dt = {lam * dt:.3g} > {2 * LIMIT:g} at '
+                    f'{p["rate_hz"]:g} Hz; suggest a lower link slope S_L (k_L, '
+                    f'robust_slope_max[0]) or rate_hz >= {lam / (2 * TARGET):.4g}')
     if p['derivative_mode'] == 'zero':
         lam_L = rates['L']['nominal']
         for i in (1, 2):
