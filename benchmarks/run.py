@@ -134,13 +134,14 @@ def law_steps(config: Path, n: int, steps: int):
     path = write_params(data, Path(tempfile.mkdtemp(prefix='rlfj_bench_')) / 'p.yaml')
     plant = Plant.from_params(node_params(path, 'plant'))
     law = make_law(node_params(path, 'controller'))
-    times = np.empty(steps)
+    times = np.empty((steps, 2))
     for k in range(steps):
         q, dq, qm1, dqm1, qm2, dqm2 = plant.blocks()
         t0 = time.perf_counter()
         out = law.step(plant.t, q, dq, qm1, dqm1, qm2, dqm2)
-        times[k] = time.perf_counter() - t0
+        t1 = time.perf_counter()
         plant.step(*out.u_m)
+        times[k] = t1 - t0, time.perf_counter() - t1
     return times, law, plant
 
 
@@ -178,7 +179,8 @@ def run_law(steps: int, tuned_n7: bool) -> None:
                       '(bounds.inertia_extremes evaluates 3^(2n) = 4.8e6 parameter points)')
                 continue
             times, law, plant = law_steps(config, n, steps)
-            us = times[steps // 10:] * 1e6          # without the first (warm-up) steps
+            us = times[steps // 10:, 0] * 1e6          # without the first (warm-up) steps
+            plant_us = float(np.median(times[steps // 10:, 1]) * 1e6)
             target = TARGETS[f'law_step_us_n{n}']
             cond = {'config': config.name, 'law': type(law).__name__, 'joints': n,
                     'steps': len(us), 'closed loop with the plant': 'yes',
@@ -186,7 +188,9 @@ def run_law(steps: int, tuned_n7: bool) -> None:
             med = float(np.median(us))
             figure(f'law_step_median_us[{label},n={n}]', med, 'us', cond, f'<= {target:g} us',
                    med <= target, p99_us=float(np.percentile(us, 99)),
-                   mean_us=float(us.mean()))
+                   mean_us=float(us.mean()), plant_step_median_us=plant_us)
+            print(f'      p99 {np.percentile(us, 99):.1f} us; the plant\'s RK4 step (rlfj_sim/'
+                  f'plant.py, same loop): median {plant_us:.1f} us')
             prof = profile_law(law, plant, min(steps, 1000))
             RESULTS[-1]['profile'] = prof
             print('      where the time goes (pyinstrument, self time; us per step under the '
