@@ -263,6 +263,11 @@ def _drain(executor: SingleThreadedExecutor, node: Node) -> None:
 
 # --- /diagnostics ---------------------------------------------------------------------------
 DIAGNOSTICS = '/diagnostics'
+# Reliable and transient local (the last 10 kept for late joiners): a recorder whose
+# subscription is matched after a node's first reports still records them.
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_PERIOD_S = 1.0      # every node that reports publishes once a second
 RECENT_S = 5.0                  # rejections this recent keep a status at WARN
 OK, WARN, ERROR = 0, 1, 2       # diagnostic_msgs/DiagnosticStatus levels (bytes on the wire)

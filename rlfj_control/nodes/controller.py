@@ -33,10 +33,10 @@ from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_control.core.supervision import REASONS, Rejections, StampGate, Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR,
-                                       OK, RECENT_S, STREAM_QOS, WARN, CountedPublisher,
-                                       declare_parameters, diagnostic_array, diagnostic_status,
-                                       spin_node)
+from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S,
+                                       DIAGNOSTICS_QOS, ERROR, OK, RECENT_S, STREAM_QOS, WARN,
+                                       CountedPublisher, declare_parameters, diagnostic_array,
+                                       diagnostic_status, spin_node)
 from diagnostic_msgs.msg import DiagnosticArray
 from rlfj_msgs.msg import ControllerState, MotorCommand
 
@@ -69,7 +69,8 @@ class ControllerNode(Node):
         self.pub_cmd = CountedPublisher(self, MotorCommand, wire.MOTOR_COMMANDS, STREAM_QOS)
         self.pub_state = CountedPublisher(self, ControllerState, wire.CONTROLLER_STATE,
                                           STREAM_QOS)
-        self.pub_diag = CountedPublisher(self, DiagnosticArray, DIAGNOSTICS, 10)
+        self.pub_diag = CountedPublisher(self, DiagnosticArray, DIAGNOSTICS,
+                                         DIAGNOSTICS_QOS)
         self.create_subscription(wire.JointState, wire.JOINT_STATES, self.on_links, CONTROL_QOS)
         self.create_subscription(wire.JointState, wire.MOTOR_STATES, self.on_motors, CONTROL_QOS)
         self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s, self.check_watchdog)

@@ -25,7 +25,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rlfj_control.bag.reader import EXPECTED_TYPES, BagError
 from rlfj_control.bag.writer import BagWriter
 from rlfj_control.core.params import RECORDER_PARAMS, ParameterError
-from rlfj_control.nodes.common import EVENT_QOS, STREAM_QOS, declare_parameters, spin_node
+from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENT_QOS, STREAM_QOS,
+                                       declare_parameters, spin_node)
 
 TYPE_LOOKUP_S = 3.0      # how long to wait for an unknown topic to appear in the graph
 FLUSH_PERIOD_S = 0.5     # MCAP chunk flush period
@@ -35,7 +36,8 @@ RECORD_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
 # What the system's publishers offer: recorded when the graph does not tell (yet).
-SYSTEM_OFFERS = {t: (EVENT_QOS if t.startswith('/fault_') else STREAM_QOS)
+SYSTEM_OFFERS = {t: (EVENT_QOS if t.startswith('/fault_') else
+                     DIAGNOSTICS_QOS if t == DIAGNOSTICS else STREAM_QOS)
                  for t in EXPECTED_TYPES}
 
 
@@ -120,6 +122,8 @@ class Recorder(Node):
         """The subscription QoS: events latched, system streams deep, others adapted."""
         if topic.startswith('/fault_'):
             return EVENT_QOS    # reliable, transient local: late events are still caught
+        if topic == DIAGNOSTICS:
+            return DIAGNOSTICS_QOS      # the same: a node's first reports are still caught
         if topic in EXPECTED_TYPES:
             return RECORD_STREAM_QOS
         return adapt_request([i.qos_profile for i in self.get_publishers_info_by_topic(topic)])

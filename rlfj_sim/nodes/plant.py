@@ -36,10 +36,10 @@ from rlfj_control.core.params import PLANT_PARAMS
 from rlfj_control.core.supervision import LatencyHistogram, Watchdog
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns, to_ns
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S, ERROR,
-                                       EVENT_QOS, OK, RECENT_S, STREAM_QOS, WARN,
-                                       CountedPublisher, declare_parameters, diagnostic_array,
-                                       diagnostic_status, spin_node)
+from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S,
+                                       DIAGNOSTICS_QOS, ERROR, EVENT_QOS, OK, RECENT_S,
+                                       STREAM_QOS, WARN, CountedPublisher, declare_parameters,
+                                       diagnostic_array, diagnostic_status, spin_node)
 from rlfj_msgs.msg import FaultEvent, MotorCommand
 
 from ..plant import FaultAction, Plant
@@ -81,7 +81,8 @@ class PlantNode(Node):
         timeout = p['command_timeout_s']
         self.command_watchdog = Watchdog(timeout) if timeout > 0 and not self.lockstep else None
         self._rejected_at: float | None = None
-        self.pub_diag = CountedPublisher(self, DiagnosticArray, DIAGNOSTICS, 10)
+        self.pub_diag = CountedPublisher(self, DiagnosticArray, DIAGNOSTICS,
+                                         DIAGNOSTICS_QOS)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
 
         self.pub_links = CountedPublisher(self, wire.JointState, wire.JOINT_STATES, STREAM_QOS)
