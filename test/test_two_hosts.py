@@ -62,7 +62,11 @@ class Hosts:
             steps += [('-n', self.ns[host], 'link', 'set', 'lo', 'up'),
                       ('-n', self.ns[host], 'addr', 'add', self.addr[host] + '/24', 'dev',
                        self.dev[host]),
-                      ('-n', self.ns[host], 'link', 'set', self.dev[host], 'up')]
+                      ('-n', self.ns[host], 'link', 'set', self.dev[host], 'up'),
+                      # DDS discovery multicasts to 239.255.0.1: without a route for it (a
+                      # namespace has no default route) the kernel may send it nowhere
+                      ('-n', self.ns[host], 'route', 'add', '224.0.0.0/4', 'dev',
+                       self.dev[host])]
         for step in steps:
             res = _ip(*step)
             if res.returncode != 0:
@@ -148,16 +152,9 @@ def run(hosts, tmp_path_factory):
 def test_every_sample_answered_across_the_hosts(run):
     bag, _, answer, controller_log = run
     expected = np.arange(STEPS + 1) * 1e-3
-    for name in ('joint_states', 'motor_states', 'controller_state', 'motor_commands'):
-        stamps = getattr(bag, name).stamp
-        assert stamps.shape[0] >= STEPS + 1, name
-        np.testing.assert_allclose(stamps[:STEPS + 1], expected, rtol=0, atol=1e-12,
-                                   err_msg=name)
-    # After the plant's last state the controller's watchdog may command zero torque once
-    # (the plant takes a moment to exit): nothing else may follow the answers.
-    extra = bag.motor_commands
-    assert np.all(extra.u_m1[STEPS + 1:] == 0) and np.all(extra.u_m2[STEPS + 1:] == 0)
-    assert bag.joint_states.stamp.shape[0] == STEPS + 1
+    for stream in (bag.joint_states, bag.motor_states, bag.motor_commands,
+                   bag.controller_state):
+        np.testing.assert_allclose(stream.stamp, expected, rtol=0, atol=1e-12)
     assert 'answered 10001 sample(s)' in controller_log
     assert [(f.stamp_s, f.joint, f.actuator, f.kind) for f in bag.fault_events] == \
         [(3.0, 'joint1', 2, FAILED)]
