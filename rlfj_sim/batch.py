@@ -242,9 +242,10 @@ def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[st
         while not all(j.ready() for j in jobs):
             time.sleep(0.2)
             if on_sample is not None:
-                for k in range(reported, min(progress)):
+                finished = min(progress)          # read once: the workers move on meanwhile
+                for k in range(reported, finished):
                     on_sample(k)
-                reported = max(reported, min(progress))
+                reported = max(reported, finished)
         parts = [j.get() for j in jobs]
     if on_sample is not None:
         for k in range(reported, min(progress)):
