@@ -189,15 +189,15 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
     of ``pp``), all under the controller parameters ``cp`` otherwise, with ``faults``;
     ``on_sample(k)`` after each sample k (progress).
 
-    ``workers`` > 1 splits the candidates over that many processes (numpy runs on one core
-    each); the figures are those of one process, bit for bit, since no run's arithmetic depends
-    on the other runs of its batch."""
+    ``workers`` > 1 splits the candidates (or, when there are fewer candidates than workers, the
+    plants) over that many processes (numpy runs on one core each); the figures are those of
+    one process, bit for bit, since no run's arithmetic depends on the other runs of its batch."""
     if workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
     if cp['law'] != 'robust':
         raise ValueError(f"batch simulation tunes law 'robust'; the controller has law "
                          f"{cp['law']!r}")
-    if workers > 1 and len(rows) > 1:
+    if workers > 1 and max(len(rows), len(scales)) > 1:
         return _simulate_split(pp, cp, rows, scales, faults, on_sample, workers)
     gains = gains_of_rows(rows)
     bp = plants_params(pp, scales)
@@ -229,15 +229,20 @@ def _worker_run(i: int, pp, cp, rows, scales, faults) -> dict[str, np.ndarray]:
 
 
 def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[str, np.ndarray]:
-    """:func:`simulate_batch` with the candidate rows split over ``workers`` processes."""
+    """:func:`simulate_batch` with the candidate rows (axis 0), or the plants (axis 1) when
+    there are fewer rows than workers, split over ``workers`` processes."""
     import multiprocessing as mp
     import time
-    chunks = np.array_split(np.asarray(rows, float), min(workers, len(rows)))
+    rows, scales = np.asarray(rows, float), np.asarray(scales, float)
+    axis = 0 if len(rows) >= workers else 1
+    chunks = np.array_split(rows if axis == 0 else scales,
+                            min(workers, len(rows) if axis == 0 else len(scales)))
     ctx = mp.get_context('fork')
     progress = ctx.Array('q', len(chunks), lock=False)
     reported = 0
     with ctx.Pool(len(chunks), initializer=_worker_init, initargs=(progress,)) as pool:
-        jobs = [pool.apply_async(_worker_run, (i, pp, cp, chunk, scales, list(faults)))
+        jobs = [pool.apply_async(_worker_run, (i, pp, cp, *((chunk, scales) if axis == 0
+                                                           else (rows, chunk)), list(faults)))
                 for i, chunk in enumerate(chunks)]
         while not all(j.ready() for j in jobs):
             time.sleep(0.2)
@@ -250,4 +255,4 @@ def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[st
     if on_sample is not None:
         for k in range(reported, min(progress)):
             on_sample(k)
-    return {key: np.concatenate([part[key] for part in parts], axis=0) for key in parts[0]}
+    return {key: np.concatenate([part[key] for part in parts], axis=axis) for key in parts[0]}

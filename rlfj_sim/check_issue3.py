@@ -7,7 +7,8 @@ Sections (each can be chosen with ``--only``):
   actuators and actuator 2 failing at t = 3 s (the controller is not told).
 * ``robust``: the same config (or ``--robust-config``) on 20 seeded random plants (every
   uncertain parameter independently within +/-50 % of nominal) plus every corner of the box,
-  both scenarios, over the 2 cores (multiprocessing); the worst plant named.
+  both scenarios, in the batch simulator (rlfj_sim.batch: every run equal to its single
+  offline run) over the 2 cores; the worst plant named.
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 
@@ -18,7 +19,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
@@ -28,11 +28,10 @@ import numpy as np
 
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
+from rlfj_sim.batch import UNCERTAIN, gain_row, simulate_batch
 from rlfj_sim.offline import Trace, parse_fault, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-UNCERTAIN = ('link_mass_kg', 'link_length_m', 'J1_kgm2', 'J2_kgm2', 'B1_Nms_per_rad',
-             'B2_Nms_per_rad', 'K1_Nm_per_rad', 'K2_Nm_per_rad')
 FAULT = 'joint1:2@3.0'
 DIVERGED = 1.0      # |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the
                     # +/-50 N m limit keeps a run that lost tracking finite)
@@ -102,7 +101,7 @@ def random_plants(pp: Mapping, count: int, seed: int, u: float = 0.5):
         for name in UNCERTAIN:
             f = rng.uniform(1 - u, 1 + u, size=len(p[name]))
             p[name] = [v * s for v, s in zip(pp[name], f)]
-            scale[name] = [round(float(s), 3) for s in f]
+            scale[name] = [float(s) for s in f]
         out.append((f'random#{k:02d}', p, scale))
     return out
 
@@ -120,11 +119,17 @@ def corner_plants(pp: Mapping, u: float = 0.5):
     return out
 
 
-def _job(args):
-    name, pp, cp = args
-    t0 = time.perf_counter()
-    both, fail = pair(pp, cp)
-    return name, both, fail, time.perf_counter() - t0
+def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int) -> list[tuple[str, dict, dict]]:
+    """(name, both, fail) of every plant of ``plants`` under ``cp``: one batch run
+    (:func:`rlfj_sim.batch.simulate_batch`, each run equal to :func:`pair`'s) per scenario."""
+    n = len(pp['joints'])
+    scales = np.array([[np.broadcast_to(np.asarray(scale[name], float), (n,))
+                        for name in UNCERTAIN] for _, _, scale in plants])
+    faults = [parse_fault(f'{j}:2@3.0', pp['joints']) for j in pp['joints']]
+    both, fail = (simulate_batch(pp, cp, gain_row(cp)[None], scales, f, workers=workers)
+                  for f in ((), faults))
+    return [(name, {k: v[0, i] for k, v in both.items()}, {k: v[0, i] for k, v in fail.items()})
+            for i, (name, _, _) in enumerate(plants)]
 
 
 # --- checks ------------------------------------------------------------------------------------
@@ -176,14 +181,13 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
           + (' + the 256 corners of the box' if corners else '') + f', {workers} processes')
     pp, cp = load(config)
     plants = random_plants(pp, count, seed) + (corner_plants(pp) if corners else [])
-    jobs = [(name, p, cp) for name, p, _ in plants]
     t0 = time.perf_counter()
-    with mp.get_context('fork').Pool(workers) as pool:
-        results = pool.map(_job, jobs, chunksize=1)
-    print(f'  {len(jobs)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall')
-    scales = {name: s for name, _, s in plants}
+    results = batch_pairs(pp, cp, plants, workers)
+    print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '
+          '(batch simulator)')
+    scales = {name: {k: np.round(v, 3).tolist() for k, v in s.items()} for name, _, s in plants}
     if verbose:
-        for name, b, f, wall in results:
+        for name, b, f in results:
             print(f'    {name:16s} both {b["max_e_1_10"]:10.4g}  fail {f["max_e_4_10"]:10.4g} rad'
                   f'  last at limit {max(b["last_at_limit_s"], f["last_at_limit_s"]):6.3g} s')
     div = [r[0] for r in results if not (r[1]['finite'] and r[2]['finite']

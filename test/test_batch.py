@@ -31,7 +31,8 @@ def single_params(pp, cp, row, scale):
     return p, dict(cp, **row_params(row))
 
 
-@pytest.mark.parametrize('config, duration', [('tuned.yaml', 1.2), ('paper.yaml', 1.0)])
+@pytest.mark.parametrize('config, duration', [('tuned.yaml', 1.2), ('paper.yaml', 1.0),
+                                              ('robust.yaml', 1.2)])
 def test_every_batch_run_equals_its_single_run(config, duration):
     pp = node_params(CONFIG / config, 'plant')
     cp = node_params(CONFIG / config, 'controller')
@@ -107,8 +108,10 @@ def test_candidates_split_over_two_processes_give_the_same_figures():
     seen = []
     one = simulate_batch(pp, cp, rows, scales, faults)
     two = simulate_batch(pp, cp, rows, scales, faults, seen.append, workers=2)
-    assert one.keys() == two.keys()
+    by_plant = simulate_batch(pp, cp, rows[:1], scales, faults, workers=2)   # plants split
+    assert one.keys() == two.keys() == by_plant.keys()
     for key in one:
         assert np.array_equal(one[key], two[key], equal_nan=True), key
+        assert np.array_equal(one[key][:1], by_plant[key], equal_nan=True), key
     assert seen == list(range(4101))         # progress: every sample once, in order
     assert np.all(np.isfinite(one['rms_um1_4_10']))

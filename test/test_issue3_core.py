@@ -201,3 +201,18 @@ def test_sampled_check_command_prints_rates_and_names_a_bad_file(capsys, tmp_pat
     assert main([str(tmp_path / 'missing.yaml')]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count('\n') == 0 and 'missing.yaml' in err
+
+
+def test_corrected_mode_with_integral_keeps_an_off_nominal_plant_that_model_mode_loses():
+    """config/robust.yaml (link-level observer of the measured acceleration residual, start-up
+    planned at the second sample, k_I_L) against tuned.yaml on random plant #17 of
+    check_issue3 (seed 3), 3 s, both actuators, +/-50 N m."""
+    from rlfj_sim.check_issue3 import random_plants
+    name, plant, _ = random_plants(node_params(CONFIG / 'tuned.yaml', 'plant'), 20, 3)[17]
+    plant = dict(plant, duration_s=3.0)
+    errors = {}
+    for config in ('tuned.yaml', 'robust.yaml'):
+        trace = simulate(plant, node_params(CONFIG / config, 'controller'))
+        errors[config] = float(np.max(np.abs(trace.e_L[trace.t >= 1.0])))
+    assert errors['tuned.yaml'] > 1.0, errors             # lost (at the torque limit)
+    assert errors['robust.yaml'] < 2e-2, errors

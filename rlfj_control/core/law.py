@@ -313,6 +313,16 @@ class ModelDerivativeLaw:
       over T; the torque stays within the limit. A rebuild of the law (a parameter change)
       starts a new blend from the state of that moment: a bumpless transfer.
       ``LawOutput.e_L`` is always q_d - q against the paper's q_d.
+    * ``derivative_mode='corrected'`` adds the measured link-acceleration residual d (backward
+      difference of dq minus the mean model acceleration (3.42) of the two samples) to ddq_hat,
+      feeds it forward at the link level as M_hat (ddq_d + alpha de_L - d) in w_hat_L (a
+      one-sample disturbance observer: the link then responds as the nominal model, so the
+      model-based derivatives hold on the true plant), and plans the start-up at the second
+      sample, the first with a measured acceleration.
+    * ``k_I_L`` > 0 adds k_I_L int e_L dt to u_L after the start-up (x_I extended to second
+      order inside the derivative stencils, so u_L_dot and u_eta_dot contain it): the observer
+      does not see an actuator failure (the model uses the measured z_2); the integral restores
+      the stiffness that carries the lost actuator's share.
 
     Shapes: one sample's states are (..., n) with any leading batch axes (none for one run);
     per-actuator quantities (..., 2, n) (actuator axis before the joint axis); the stencil
@@ -368,6 +378,9 @@ class ModelDerivativeLaw:
         self.corrected = False
         self.ff_error_terms = True
         self._prev = None       # (t, dq, ddq_hat) of the previous sample ('corrected')
+        self._replanned = False  # 'corrected': start-up re-planned at the second sample
+        self.k_I = 0.0          # link-level integral gain k_I_L [1/s]
+        self._xI = None         # (x_I, t_k, e_L(t_k)): int e_L dt since the end of the start-up
         self._t0 = None
         self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
 
@@ -377,6 +390,7 @@ class ModelDerivativeLaw:
         the gains and epsilons of ``p``."""
         law = cls._from_params(p, gains)
         law.corrected = p['derivative_mode'] == 'corrected'
+        law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
         return law
 
@@ -421,17 +435,24 @@ class ModelDerivativeLaw:
         a = ddq_d + self.alpha * de
         v = dq_d + self.alpha * e
         rb = self.rbounds
-        w_full = self.links.mv_b(q, dq, v, a)                               # (3.4), nominal
+        # 'corrected': the measured link-acceleration residual d is a disturbance estimate of
+        # the link level, fed forward as M_hat (a - d) (d = 0 in 'model' mode)
+        d_acc = self._acc_residual
+        w_full = self.links.mv_b(q, dq, v, a - d_acc)                       # (3.4), nominal
         if self.ff_error_terms:
             w_hat = w_full
             known = 0.0
         else:     # feed forward the desired trajectory only; M alpha de_L etc. left to v_L
-            w_hat = self.links.mv_b(q, dq, dq_d, ddq_d)
+            w_hat = self.links.mv_b(q, dq, dq_d, ddq_d - d_acc)
             known = self._ns(w_full - w_hat)
         rho = (bnd.link_residual(self.links, rb, q, dq, v, a, self.sigma) + known
                + rb.T_L_bound * self.sqrt_n + rb.rel_K * self._ns(w_full))
         v_L = self._robust(r, rho, self.eps_L, self.slope_max[0])
         u_L = 2.0 * self.inv_KT * w_hat + (self.k_L * self.gamma_2 * r + 2.0 * v_L) / self.kTL
+        if self._xI is not None:    # + k_I x_I, x_I to second order in tau = t - t_k at a point
+            x_I, t_k, _ = self._xI
+            tau = t - t_k
+            u_L = u_L + self.k_I * (x_I + tau * e - 0.5 * tau * tau * de)
         return _soft_limit(u_L, 2.0 * self.windup_limit), r, rho
 
     def _acc_hat(self, q, dq, z):
@@ -510,6 +531,11 @@ class ModelDerivativeLaw:
         inv_g = self.inv_gamma
         z = qm - q[..., None, :] * inv_g
         dz = dqm - dq[..., None, :] * inv_g
+        if (self.k_I > 0.0 and self._t0 is not None and (self._replanned or not self.corrected)
+                and t >= self._t0 + self.startup_s):      # int e_L dt after the start-up
+            x_I = (np.zeros_like(q) if self._xI is None
+                   else self._xI[0] + (t - self._xI[1]) * self._xI[2])
+            self._xI = (x_I, t, self.trajectory(t)[0] - q)
         if self.corrected:
             self._acc_residual = 0.0
             model_acc = self._acc_hat(q, dq, z)
@@ -517,6 +543,9 @@ class ModelDerivativeLaw:
                 t1, dq1, acc1 = self._prev
                 measured = (dq - dq1) / (t - t1)          # at (t + t1) / 2
                 self._acc_residual = measured - 0.5 * (model_acc + acc1)
+                if not self._replanned:   # the first measured acceleration: plan the start-up
+                    self._replanned = True
+                    self._t0 = None
             self._prev = (t, dq.copy(), model_acc)
         ddq_hat = self._acc_hat(q, dq, z)
         if self._t0 is None:            # first sample: the start-up reference

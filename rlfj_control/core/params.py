@@ -269,6 +269,9 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               "dU/d(dq) (ddq - ddq_hat) (rigorous for the analysis; over the +/-50 % box it "
               "makes rho_pi ~ 1e7 and no sampled robust term can realise it, docs/design.md).",
               ),
+    ParamSpec('k_I_L', 'double', 0.0, '1/s',
+              "'model'/'corrected' mode: link-level integral action u_L += k_I_L int e_L dt, "
+              "integrated from the end of the start-up (startup_s); 0: none.", minimum=0.0),
     ParamSpec('rate_hz', 'double', 1000.0, 'Hz',
               'Rate the controller is sampled at (one command per state).',
               minimum=0.0, min_exclusive=True),

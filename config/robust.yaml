@@ -1,0 +1,70 @@
+# A second configuration that trades nominal margin for robustness over the +/-50 % box
+# (issue 3): config/tuned.yaml with derivative_mode 'corrected' (the measured link-acceleration
+# residual fed forward at the link level, the start-up planned at the second sample from the
+# measured acceleration), a low link-level slope d u_L / d dq = (k_L gamma_2 + 2 cap_L) /
+# k_bar_TL = (5 x 1.6875 + 2 x 1) / 10 = 1.04 rad per rad/s (tuned.yaml: 28.6; the torque's
+# sensitivity to the model's link acceleration (3.42) drops from -2625 to -203 N m per
+# rad/s^2), inner gains 30 / 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 300 /s,
+# the stiffness that carries a failed actuator's share). docs/design.md section 4.
+# Uncertain parameters: all eight of rlfj_sim.batch.UNCERTAIN at +/-50 % (link mass and
+# length, J_i, B_i, K_i). Figures: python -m rlfj_sim.check_issue3 --config config/robust.yaml
+/**:
+  ros__parameters:
+    # The model (2.1)-(2.3) with the values of (5.1): the plant's truth and the controller's
+    # nominal model. Friction is neglected, as in the paper.
+    joints: [joint1]
+    model: single_link
+    link_mass_kg: [1.0]
+    link_length_m: [1.0]
+    gravity_mps2: 9.8
+    gravity_convention: sin        # G(q) = m g L sin q: q_d = pi/2 + sin t swings about horizontal
+    J1_kgm2: [1.0]
+    J2_kgm2: [1.0]
+    B1_Nms_per_rad: [1.0]
+    B2_Nms_per_rad: [1.0]
+    K1_Nm_per_rad: [10.0]
+    K2_Nm_per_rad: [10.0]
+    gear_ratio_1: [1.0]
+    gear_ratio_2: [1.0]
+
+plant:
+  ros__parameters:
+    mode: lockstep
+    dt_s: 0.001
+    substeps: 1
+    duration_s: 10.0
+    torque_limit_Nm: [50.0, 50.0]
+    T_L_amplitude_Nm: 0.1          # (5.3)
+    T_L_frequency_rad_s: 10.0
+    T_m_amplitude_Nm: 0.1
+    T_m_frequency_rad_s: 10.0
+    q0_rad: [1.5707963267948966]   # e_L(0) = 0 for q_d(0) = pi/2
+    dq0_rad_s: [1.0]               # de_L(0) = 0 for dq_d(0) = 1
+
+controller:
+  ros__parameters:
+    law: robust
+    derivative_mode: corrected     # (3.42) + the measured acceleration residual, fed forward
+    startup_s: 1.0                 # start-up reference: windup built up over the first second
+    rate_hz: 1000.0
+    alpha_per_s: 25.0              # link stiffness after a failure: 1/2 K_bar_1 S_L alpha
+    k_L: 5.0                       # link slope d u_L / d dq ~ 1.1 rad per rad/s
+    k_eta: [30.0, 30.0]
+    k_pi: [30.0, 30.0]
+    k_I_L: 300.0                   # u_L += k_I_L int e_L dt after the start-up
+    eps_L: 12.0                    # slopes 2 rho_L^2 / eps_L etc. realisable at 1 kHz
+    eps_eta: [0.1, 0.1]
+    eps_pi: [4.0, 4.0]
+    robust_slope_max: [1.0, 50.0, 50.0]
+    smooth_norms: true             # required by 'model' (Remark 3.5)
+    sigma: 1.0e-2
+    uncertainty: 0.5               # +/-50 % on every uncertain parameter
+    T_L_bound_Nm: 0.1
+    T_m_bound_Nm: 0.1
+    qd_amplitude_rad: [1.0]        # q_d = sin t + pi/2 (5.2)
+    qd_frequency_rad_s: [1.0]
+    qd_offset_rad: [1.5707963267948966]
+
+fault_injector:
+  ros__parameters:
+    schedule: ''                   # bringup fails actuator 2 at t = 3 s through /fail_actuator
