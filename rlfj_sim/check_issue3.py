@@ -193,6 +193,11 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     div = [r[0] for r in results if not (r[1]['finite'] and r[2]['finite']
                                           and r[1]['max_e_1_10'] < DIVERGED
                                           and r[2]['max_e_1_10'] < DIVERGED)]
+    good = [r[0] for r in results if r[1]['finite'] and r[2]['finite']
+            and r[1]['max_e_1_10'] <= 2e-2 and r[2]['max_e_4_10'] <= 5e-2
+            and max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) < 1.0]
+    print(f'  plants meeting every robustness figure: {len(good)} of {len(results)} '
+          f"({sum(g.startswith('random') for g in good)} of {count} random)")
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
