@@ -1,6 +1,6 @@
 """Throughput of the batch simulator (rlfj_sim.batch): plant steps per second of wall time.
 
-    python benchmarks/batch_sim.py [--config config/tuned.yaml] [--candidates 1000] [--plants 1]
+    python benchmarks/batch_sim.py [--config config/tuned.yaml] [--candidates N] [--plants 1]
                                    [--duration 10] [--fault]
 
 One plant step is one sample of one run: the law (3.1)-(3.17) evaluated once and the plant
@@ -33,13 +33,17 @@ from rlfj_sim.offline import parse_fault  # noqa: E402
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path, default=ROOT / 'config' / 'tuned.yaml')
-    ap.add_argument('--candidates', type=int, default=1000)
+    ap.add_argument('--candidates', type=int, default=None,
+                    help='candidates (default: 1000 per worker, the batch that runs fastest '
+                         'per process here)')
     ap.add_argument('--plants', type=int, default=1)
     ap.add_argument('--duration', type=float, default=10.0, help='simulated time [s]')
     ap.add_argument('--fault', action='store_true', help='fail actuator 2 at 3 s')
     ap.add_argument('--workers', type=int, default=os.cpu_count() or 1,
                     help='processes the candidates are split over (default: one per core)')
     args = ap.parse_args(argv)
+    if args.candidates is None:
+        args.candidates = 1000 * args.workers
     pp = node_params(args.config, 'plant')
     cp = node_params(args.config, 'controller')
     pp['duration_s'] = args.duration
