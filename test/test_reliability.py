@@ -510,3 +510,15 @@ def test_reindex_reads_up_to_the_last_complete_chunk(tmp_path):
     assert (mcap.parent / (mcap.name + '.unindexed')).exists()
     with pytest.raises(Exception, match='nothing to recover'):
         reindex(bag)
+
+
+def test_unknown_executor_in_the_environment_is_one_line_not_a_traceback():
+    from helpers import child_env
+    proc = subprocess.run([sys.executable, '-m', CONTROLLER, '--ros-args', '--params-file',
+                           str(CONFIG / 'tuned.yaml')], cwd=ROOT,
+                          env=child_env({'RLFJ_EXECUTOR': 'fast'}), capture_output=True,
+                          text=True, timeout=60)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2, proc.stderr
+    assert lines == ["[ERROR] environment variable RLFJ_EXECUTOR: executor 'fast': expected one "
+                     "of single, events"], proc.stderr

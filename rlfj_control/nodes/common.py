@@ -176,8 +176,12 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
     node = None
     status = 0
     try:
+        try:
+            executor = make_executor(os.environ.get(EXECUTOR_ENV, DEFAULT_EXECUTOR))
+        except ValueError as exc:
+            print(f'[ERROR] environment variable {EXECUTOR_ENV}: {exc}', file=sys.stderr)
+            return 2
         node = make_node()
-        executor = make_executor(os.environ.get(EXECUTOR_ENV, DEFAULT_EXECUTOR))
         executor.add_node(node)
         while rclpy.ok() and not stop and not getattr(node, 'done', False):
             executor.spin_once(timeout_sec=0.1)
