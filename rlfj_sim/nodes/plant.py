@@ -227,8 +227,8 @@ class PlantNode(Node):
     def on_command(self, msg: MotorCommand) -> None:
         if not self._started or self.ended:
             return
+        now = time.monotonic()
         ns = stamp_ns(msg.header.stamp)
-        self.note_answer(ns, time.monotonic())
         try:
             order = wire.order_of(msg.joint_names, self.joints, wire.MOTOR_COMMANDS)
             n = len(self.joints)
@@ -240,6 +240,7 @@ class PlantNode(Node):
             self.get_logger().warn(f'rejected: {exc} ({self.rejected} so far)',
                                    throttle_duration_sec=1.0)
             return
+        self.note_answer(ns, now)          # the latency of valid answers only
         answers_current = ns == to_ns(self.plant.t)
         if self.lockstep:
             if answers_current:          # a late answer to an earlier sample is ignored
