@@ -29,10 +29,9 @@ import numpy as np
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
 from rlfj_sim.batch import UNCERTAIN, gain_row, simulate_batch
-from rlfj_sim.offline import Trace, parse_fault, simulate
+from rlfj_sim.offline import Trace, paper_failure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-FAULT = 'joint1:2@3.0'
 DIVERGED = 1.0      # |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the
                     # +/-50 N m limit keeps a run that lost tracking finite)
 
@@ -78,9 +77,7 @@ def run_figures(trace: Trace, limit, model) -> dict[str, float]:
 
 
 def scenario(pp: Mapping, cp: Mapping, fault: bool) -> dict[str, float]:
-    faults = [parse_fault(FAULT, pp['joints'])] if fault else []
-    if fault and len(pp['joints']) > 1:
-        faults = [parse_fault(f'{j}:2@3.0', pp['joints']) for j in pp['joints']]
+    faults = paper_failure(pp['joints']) if fault else []
     with np.errstate(all='ignore'):
         trace = simulate(pp, cp, faults)
     return run_figures(trace, pp['torque_limit_Nm'], model_from_params(pp))
@@ -125,7 +122,7 @@ def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int) -> list[tuple[st
     n = len(pp['joints'])
     scales = np.array([[np.broadcast_to(np.asarray(scale[name], float), (n,))
                         for name in UNCERTAIN] for _, _, scale in plants])
-    faults = [parse_fault(f'{j}:2@3.0', pp['joints']) for j in pp['joints']]
+    faults = paper_failure(pp['joints'])
     both, fail = (simulate_batch(pp, cp, gain_row(cp)[None], scales, f, workers=workers)
                   for f in ((), faults))
     return [(name, {k: v[0, i] for k, v in both.items()}, {k: v[0, i] for k, v in fail.items()})

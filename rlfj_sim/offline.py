@@ -94,6 +94,11 @@ def simulate(plant_params: Mapping, controller_params: Mapping,
     return Trace(list(plant_params['joints']), t, x, applied, command, e_L, applied_faults)
 
 
+def paper_failure(joints: Sequence[str], at_time: float = 3.0) -> list[FaultAction]:
+    """Actuator 2 of every joint fails at ``at_time`` [s]: the paper's Fig. 3 scenario."""
+    return [FaultAction(at_time, j, 2, True, 'command line') for j in range(len(joints))]
+
+
 def parse_fault(text: str, joints: Sequence[str]) -> FaultAction:
     """'JOINT:ACTUATOR@TIME' (e.g. joint1:2@3.0) as a failure request."""
     try:

@@ -49,7 +49,7 @@ from rlfj_control.core.config import node_params, read_params_file
 from rlfj_control.core.params import ParameterError
 from rlfj_sim.batch import (GAIN_COLUMNS, figures_of_trace, gain_row, row_params, sample_plants,
                             simulate_batch)
-from rlfj_sim.offline import Trace, parse_fault
+from rlfj_sim.offline import Trace, paper_failure
 
 FAULT_AT_S = 3.0
 REFERENCE = {'e_both': 1e-3, 'e_fail': 5e-3, 'tv': 100.0}    # issue 3 thresholds
@@ -91,7 +91,7 @@ def score_figures(both: Mapping, fail: Mapping) -> Scores:
 
 def faults_of(pp: Mapping):
     """Actuator 2 of every joint fails at 3 s (the paper's Fig. 3 scenario)."""
-    return [parse_fault(f'{j}:2@{FAULT_AT_S}', pp['joints']) for j in pp['joints']]
+    return paper_failure(pp['joints'], FAULT_AT_S)
 
 
 def evaluate(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarray,
