@@ -178,9 +178,10 @@ def parse_args(argv: Sequence[str] | None):
                          'are in config/paper.yaml)')
     ap.add_argument('--bag', type=Path, default=None,
                     help='bag folder to create (default: bags/rlfj_<UTC time>)')
-    ap.add_argument('--fail', default='joint1:2@3.0', metavar='JOINT:ACTUATOR@TIME',
-                    help="actuator to fail through /fail_actuator and when (default "
-                         "joint1:2@3.0, the paper's Fig. 3); 'none' for no failure")
+    ap.add_argument('--fail', action='append', default=None, metavar='JOINT:ACTUATOR@TIME',
+                    help="actuator to fail through /fail_actuator and when; the joint '*' is "
+                         "every joint; repeat for more (default *:2@3.0: actuator 2 of every "
+                         "joint at 3 s, the paper's Fig. 3); 'none' for no failure")
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), default=None,
                     help='override the plant mode of the params file')
     ap.add_argument('--timeout', type=float, default=None,
@@ -194,10 +195,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         plant = node_params(params_file, 'plant')
         node_params(params_file, 'controller')
-        fault = None
-        if args.fail != 'none':
-            from rlfj_sim.offline import parse_fault
-            fault = parse_fault(args.fail, plant['joints'])
+        from rlfj_sim.offline import parse_faults
+        faults = [a for text in (args.fail or ['*:2@3.0']) if text != 'none'
+                  for a in parse_faults(text, plant['joints'])]
     except (ParameterError, ValueError) as exc:
         print(f'bringup: {exc}', file=sys.stderr)
         return 2
@@ -239,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 # subscriptions are matched with it: the plant starts the run after that.
                 procs['recorder'].wait_for_line(
                     ('matched publishers of', '/motor_commands', '/controller_state'), 60.0)
-            if name == 'fault_injector' and fault is not None:
+            for fault in (faults if name == 'fault_injector' else []):
                 msg = call_fail_service(plant['joints'][fault.joint], fault.actuator,
                                         fault.at_time, timeout=30.0)
                 print(f'bringup: /fail_actuator answered: {msg}')

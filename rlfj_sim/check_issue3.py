@@ -11,6 +11,11 @@ Sections (each can be chosen with ``--only``):
   offline run) over the 2 cores; the worst plant named.
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
+* ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
+  node processes over DDS, lockstep at 1 kHz, actuator 2 of every joint failed through
+  /fail_actuator), the paper-setting figures read back from the bags, and the largest
+  difference of the recorded states from the offline run (same figures to rounding). Needs
+  the installed executables (``source scripts/env.sh``).
 
 Takes minutes (hundreds of 10 s runs at 1 kHz); not part of the default test suite.
 """
@@ -236,6 +241,28 @@ def section_baseline(rep: Report, config: Path, worst: tuple[str, Mapping]) -> N
                   base[k][key] / rob[k][key], rob[k][key] < base[k][key], '> 1')
 
 
+def section_ros(rep: Report, config: Path, tag: str) -> None:
+    import tempfile
+    from rlfj_control.tuning.tune import ros_runs
+    print(f'\n== ros: {config.name}, nominal plant, ROS lockstep at 1 kHz (bringup, real DDS)')
+    pp, cp = load(config)
+    model = model_from_params(pp)
+    with tempfile.TemporaryDirectory(prefix='rlfj_check_ros_') as out:
+        t0 = time.perf_counter()
+        traces = ros_runs(config, Path(out), pp)
+        print(f'  2 bringup runs in {time.perf_counter() - t0:.0f} s wall')
+    runs = {}
+    for name, trace in traces.items():
+        offline = simulate(pp, cp, paper_failure(pp['joints']) if name == 'fail' else [])
+        dx = float(np.max(np.abs(trace.x - offline.x)))
+        du = float(np.max(np.abs(trace.command - offline.command)))
+        rep.check(f'{tag} {name}: ROS vs offline, max |state difference|', dx, dx <= 1e-9,
+                  '<= 1e-9')
+        print(f'  {name}: max |command difference| ROS vs offline {du:.3g} N m')
+        runs[name] = run_figures(trace, pp['torque_limit_Nm'], model)
+    paper_setting_checks(rep, runs['both'], runs['fail'], tag)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='check_issue3', description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path, default=ROOT / 'config' / 'tuned.yaml')
@@ -243,13 +270,13 @@ def main(argv=None) -> int:
                     help='config for the robustness and baseline sections (default: --config)')
     ap.add_argument('--two-link-config', type=Path, default=ROOT / 'config' / 'two_link.yaml')
     ap.add_argument('--only', action='append',
-                    choices=('nominal', 'robust', 'two_link', 'baseline'))
+                    choices=('nominal', 'robust', 'two_link', 'baseline', 'ros'))
     ap.add_argument('--plants', type=int, default=20)
     ap.add_argument('--seed', type=int, default=3)
     ap.add_argument('--no-corners', action='store_true')
     ap.add_argument('--workers', type=int, default=2)
     args = ap.parse_args(argv)
-    only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline'))
+    only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline', 'ros'))
     rcfg = args.robust_config or args.config
     rep = Report()
     t0 = time.perf_counter()
@@ -266,6 +293,9 @@ def main(argv=None) -> int:
         section_two_link(rep, args.two_link_config)
     if 'baseline' in only and worst is not None:
         section_baseline(rep, rcfg, worst)
+    if 'ros' in only:
+        section_ros(rep, args.config, 'ROS')
+        section_ros(rep, args.two_link_config, 'ROS 2-link')
     print(f'\n{sum(rep.rows)}/{len(rep.rows)} checks pass ({time.perf_counter() - t0:.0f} s)')
     return 0 if all(rep.rows) else 1
 

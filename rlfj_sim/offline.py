@@ -96,22 +96,42 @@ def simulate(plant_params: Mapping, controller_params: Mapping,
 
 def paper_failure(joints: Sequence[str], at_time: float = 3.0) -> list[FaultAction]:
     """Actuator 2 of every joint fails at ``at_time`` [s]: the paper's Fig. 3 scenario."""
-    return [FaultAction(at_time, j, 2, True, 'command line') for j in range(len(joints))]
+    return every_joint_fails(joints, 2, at_time)
+
+
+def every_joint_fails(joints: Sequence[str], actuator: int, at_time: float) -> list[FaultAction]:
+    """Actuator ``actuator`` of every joint fails at ``at_time`` [s]."""
+    return [FaultAction(at_time, j, actuator, True, 'command line') for j in range(len(joints))]
 
 
 def parse_fault(text: str, joints: Sequence[str]) -> FaultAction:
     """'JOINT:ACTUATOR@TIME' (e.g. joint1:2@3.0) as a failure request."""
+    name, actuator, at = _split_fault(text)
+    if name not in joints:
+        raise ValueError(f"fault {text!r}: unknown joint {name!r}; joints: {', '.join(joints)}")
+    return FaultAction(at, list(joints).index(name), actuator, True, 'command line')
+
+
+def parse_faults(text: str, joints: Sequence[str]) -> list[FaultAction]:
+    """:func:`parse_fault`, where the joint '*' means every joint: '*:2@3.0' is the paper's
+    Fig. 3 scenario for any number of joints (:func:`paper_failure`)."""
+    name, actuator, at = _split_fault(text)
+    if name != '*':
+        return [parse_fault(text, joints)]
+    return every_joint_fails(joints, actuator, at)
+
+
+def _split_fault(text: str) -> tuple[str, int, float]:
     try:
         name, rest = text.split(':')
         actuator, at = rest.split('@')
         actuator, at = int(actuator), float(at)
     except ValueError:
-        raise ValueError(f"fault {text!r}: expected JOINT:ACTUATOR@TIME, e.g. joint1:2@3.0")
-    if name not in joints:
-        raise ValueError(f"fault {text!r}: unknown joint {name!r}; joints: {', '.join(joints)}")
+        raise ValueError(f"fault {text!r}: expected JOINT:ACTUATOR@TIME, e.g. joint1:2@3.0 "
+                         "('*' for every joint)")
     if actuator not in (1, 2):
         raise ValueError(f'fault {text!r}: actuator must be 1 or 2')
-    return FaultAction(at, list(joints).index(name), actuator, True, 'command line')
+    return name, actuator, at
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -119,12 +139,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='simulate', description=__doc__.splitlines()[0])
     ap.add_argument('--params-file', required=True, help='ROS 2 parameters YAML (config/*.yaml)')
     ap.add_argument('--fail', action='append', default=[], metavar='JOINT:ACTUATOR@TIME',
-                    help='fail an actuator at a simulated time, e.g. joint1:2@3.0')
+                    help="fail an actuator at a simulated time, e.g. joint1:2@3.0; the joint '*' "
+                         "is every joint (*:2@3.0: the paper's Fig. 3); repeat for more")
     args = ap.parse_args(argv)
     try:
         pp = node_params(args.params_file, 'plant')
         cp = node_params(args.params_file, 'controller')
-        faults = [parse_fault(f, pp['joints']) for f in args.fail]
+        faults = [a for f in args.fail for a in parse_faults(f, pp['joints'])]
     except (ParameterError, ValueError) as exc:
         print(f'simulate: {exc}', file=sys.stderr)
         return 2

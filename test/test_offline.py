@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from rlfj_control.core.config import node_params
-from rlfj_sim.offline import main, parse_fault, simulate
+from rlfj_sim.offline import main, paper_failure, parse_fault, parse_faults, simulate
 
 from conftest import CONFIG
 
@@ -52,3 +52,13 @@ def test_command_line_prints_the_summary(capsys):
 def test_bad_fault_text_is_refused(text, words):
     with pytest.raises(ValueError, match=words):
         parse_fault(text, ['joint1'])
+
+
+def test_star_fails_the_actuator_of_every_joint():
+    joints = ['shoulder', 'elbow']
+    assert parse_faults('*:2@3.0', joints) == paper_failure(joints, 3.0)
+    assert [(f.joint, f.actuator, f.at_time) for f in parse_faults('*:1@0.5', joints)] == \
+        [(0, 1, 0.5), (1, 1, 0.5)]
+    assert parse_faults('elbow:2@1', joints) == [parse_fault('elbow:2@1', joints)]
+    with pytest.raises(ValueError, match='actuator must be 1 or 2'):
+        parse_faults('*:0@1', joints)

@@ -12,7 +12,7 @@ import pytest
 
 from rlfj_control.bag.reader import FAILED, read_bag, read_mcap_independent
 from rlfj_control.core.config import node_params
-from rlfj_sim.offline import parse_fault, simulate
+from rlfj_sim.offline import paper_failure, parse_fault, simulate
 
 from conftest import CONFIG, executable, run_command
 
@@ -125,3 +125,22 @@ def test_tuned_config_tracks_over_ros_as_offline(tmp_path_factory):
     t, e = bag.controller_state.stamp, np.abs(bag.controller_state.e_L[:, 0])
     assert np.max(e[(t >= 1) & (t < 3)]) <= 1e-3
     assert np.max(e[(t >= 4) & (t <= 10)]) <= 5e-3
+
+
+def test_two_link_arm_fails_both_joints_over_ros_as_offline(tmp_path_factory):
+    """config/two_link.yaml through bringup's default failure (*:2@3.0, actuator 2 of every
+    joint): a service call per joint, each applied at 3 s, and the ROS lockstep run equal to
+    the offline run of the paper's Fig. 3 scenario for two joints."""
+    folder = tmp_path_factory.mktemp('two_link')
+    proc = run_command([executable('bringup'), '--bag', str(folder / 'bag'), '--params-file',
+                        str(CONFIG / 'two_link.yaml')], timeout=600, log=folder / 'bringup.log')
+    assert proc.returncode == 0, (folder / 'bringup.log').read_text()[-5000:]
+    bag = read_bag(folder / 'bag', require=TOPICS)
+    pp = node_params(CONFIG / 'two_link.yaml', 'plant')
+    cp = node_params(CONFIG / 'two_link.yaml', 'controller')
+    assert sorted((f.stamp_s, f.joint, f.actuator, f.kind) for f in bag.fault_events) == \
+        [(3.0, j, 2, FAILED) for j in sorted(pp['joints'])]
+    trace = simulate(pp, cp, paper_failure(pp['joints']))
+    assert bag.joint_states.position.shape == (STEPS + 1, 2)
+    assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
+    assert np.max(np.abs(bag.motor_commands.u_m1 - trace.command[:, 0])) <= 1e-9

@@ -257,14 +257,19 @@ def _answering(stamps: np.ndarray, state_stamps: np.ndarray, path: Path) -> np.n
 
 def ros_rerun(params: Path, out: Path, pp: Mapping) -> dict:
     """Figures of the nominal plant through ``bringup`` (lockstep), both scenarios."""
+    return {name: figures_of_trace(trace, pp['torque_limit_Nm'])
+            for name, trace in ros_runs(params, out, pp).items()}
+
+
+def ros_runs(params: Path, out: Path, pp: Mapping) -> dict[str, Trace]:
+    """The traces of ``bringup`` (lockstep, the nominal plant of ``params``) with both
+    actuators ('both') and with actuator 2 of every joint failing at 3 s ('fail'), bags and
+    logs in ``out``."""
     exe = shutil.which('bringup')
     if exe is None:
         raise RuntimeError('bringup not found on PATH: source scripts/env.sh (or use --no-ros)')
-    if len(pp['joints']) > 1:
-        raise RuntimeError('the ROS re-run fails one joint only (bringup --fail); use a 1-link '
-                           'params file or --no-ros')
-    figures = {}
-    for name, fail in (('both', 'none'), ('fail', f'{pp["joints"][0]}:2@{FAULT_AT_S}')):
+    traces = {}
+    for name, fail in (('both', 'none'), ('fail', f'*:2@{FAULT_AT_S}')):
         bag = out / f'ros_{name}'
         log = out / f'ros_{name}.log'
         with open(log, 'w') as f:
@@ -272,8 +277,8 @@ def ros_rerun(params: Path, out: Path, pp: Mapping) -> dict:
                                    '--fail', fail], stdout=f, stderr=subprocess.STDOUT).returncode
         if code != 0:
             raise RuntimeError(f'bringup ({name}) exited with status {code}: see {log}')
-        figures[name] = figures_of_trace(trace_of_bag(bag, pp['joints']), pp['torque_limit_Nm'])
-    return figures
+        traces[name] = trace_of_bag(bag, pp['joints'])
+    return traces
 
 
 def side_by_side(offline: Mapping, ros: Mapping) -> str:
