@@ -169,15 +169,10 @@ def profile_law(law, plant, steps: int, top: int = 8) -> list[dict]:
             for k, v in sorted(selfs.items(), key=lambda kv: -kv[1])[:top]]
 
 
-def run_law(steps: int, tuned_n7: bool) -> None:
+def run_law(steps: int) -> None:
     print(f'\n[2] law: one step in-process (load {load_text()})')
     for label, config in (('tuned', CONFIG / 'tuned.yaml'), ('paper', CONFIG / 'paper.yaml')):
         for n in (1, 7):
-            if (label, n) == ('tuned', 7) and not tuned_n7:
-                print('  law_step_median_us[tuned,n=7]: skipped (--tuned-n7 to run it): '
-                      "building tuned.yaml's law for 7 joints takes minutes "
-                      '(bounds.inertia_extremes evaluates 3^(2n) = 4.8e6 parameter points)')
-                continue
             times, law, plant = law_steps(config, n, steps)
             us = times[steps // 10:, 0] * 1e6          # without the first (warm-up) steps
             plant_us = float(np.median(times[steps // 10:, 1]) * 1e6)
@@ -348,8 +343,6 @@ def main(argv=None) -> int:
     ap.add_argument('--floor-seconds', type=float, default=10.0,
                     help='1 kHz ping-pong length [s] (default 10)')
     ap.add_argument('--law-steps', type=int, default=3000)
-    ap.add_argument('--tuned-n7', action='store_true',
-                    help="also time tuned.yaml's law at n = 7 (its set-up takes minutes)")
     ap.add_argument('--only', default=','.join(SECTIONS),
                     help=f"comma-separated sections (default all: {','.join(SECTIONS)})")
     ap.add_argument('--json', type=Path, default=None,
@@ -372,7 +365,7 @@ def main(argv=None) -> int:
         if 'floor' in only:
             run_floor(workdir, args.floor_seconds)
         if 'law' in only:
-            run_law(args.law_steps, args.tuned_n7)
+            run_law(args.law_steps)
         if 'lockstep' in only:
             run_lockstep(workdir, args.lockstep_seconds)
         if 'realtime' in only:

@@ -11,9 +11,11 @@ norms over the last axis: each rho is then an array of the batch shape.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -38,12 +40,14 @@ class ModelBounds:
     T_L_bound: float      # |T_L| per joint
     T_m_bound: float      # |T_mi| per joint
 
-    @property
+    # Constants of the law and the bounding functions, evaluated once per bounds object (the
+    # dataclass is frozen: cached_property stores into the instance dict, not via setattr).
+    @cached_property
     def kbar_TL(self) -> float:
         """k_bar_TL = k_bar_L1 + k_bar_L2 (2.10), with k_bar_Li = lambda_min{K_bar_i} (2.7)."""
         return float(np.min(self.kbar_L[0]) + np.min(self.kbar_L[1]))
 
-    @property
+    @cached_property
     def gamma_2(self) -> float:
         """gamma_2 = 1/2 max{m_U, 1, j_U1, j_U2} (3.16), the smallest value (3.20) allows.
 
@@ -57,12 +61,49 @@ class ModelBounds:
         """lambda_1 = 1/2 min{m_L, 1, j_L1, j_L2} (3.19)."""
         return 0.5 * min(self.m_L, 1.0, float(np.min(self.j_L[0])), float(np.min(self.j_L[1])))
 
-    def gravity_bound(self, q: np.ndarray) -> np.ndarray:
-        """Per-joint bound on |G(q)| over the box."""
+    @cached_property
+    def T_L_norm(self) -> float:
+        """||T_L|| <= T_L_bound sqrt(n): the bound per joint over the n joints."""
+        return self.T_L_bound * math.sqrt(np.size(self.g_U))
+
+    @cached_property
+    def T_m_norm(self) -> float:
+        """||T_mi|| <= T_m_bound sqrt(n)."""
+        return self.T_m_bound * math.sqrt(np.size(self.g_U))
+
+    @cached_property
+    def gk_U(self) -> tuple:
+        """Per actuator i: Gamma_i k_bar_Ui, the factor of z_i in w_pi_i (3.14)."""
+        return tuple(g * k for g, k in zip(self.gamma, self.kbar_U))
+
+    @cached_property
+    def j_over_gamma(self) -> tuple:
+        """Per actuator i: max_j J_Ui / Gamma_i, the factor of ||ddq|| in rho_pi_i."""
+        return tuple(float(np.max(j / g)) for j, g in zip(self.j_U, self.gamma))
+
+    def as_floats(self) -> 'ModelBounds':
+        """These bounds of one joint with every per-joint array (1,) a Python float.
+
+        The law then runs the same expressions on floats for one joint and one sample (no numpy
+        call per operation); floats broadcast like the arrays (1,) they replace. Only for n = 1.
+        """
+        if np.size(self.g_U) != 1:
+            raise ValueError(f'ModelBounds.as_floats: one joint only, not {np.size(self.g_U)}')
+
+        def one(v):
+            if isinstance(v, tuple):
+                return tuple(one(x) for x in v)
+            return float(np.asarray(v).reshape(())) if isinstance(v, np.ndarray) else v
+        return dataclasses.replace(self, **{f.name: one(getattr(self, f.name))
+                                            for f in dataclasses.fields(self)})
+
+    def gravity_bound(self, q):
+        """Per-joint bound on |G(q)| over the box; q (..., n), or one joint's float."""
         if self.convention == 'const':
             return self.g_U
-        trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
-        return self.g_U * np.abs(trig)
+        xp = math if type(q) is float else np          # the same function, float or array
+        trig = xp.sin(q) if self.convention == 'sin' else xp.cos(q)
+        return self.g_U * abs(trig)
 
 
 def model_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
@@ -85,10 +126,10 @@ def model_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
                            kbar_L=tuple(a.K_bar * lo for a in acts),
                            b_U=tuple(a.B * hi for a in acts), gamma=tuple(a.gamma for a in acts),
                            g_U=g_U, convention='const', T_L_bound=T_L_bound, T_m_bound=T_m_bound)
-    inertia = links.mass * links.length ** 2          # single link: M = m L^2, monotone
+    m_L, m_U = inertia_extremes(links, uncertainty)
     return ModelBounds(
-        m_U=float(np.max(inertia)) * hi ** 3,
-        m_L=float(np.min(inertia)) * lo ** 3,
+        m_U=m_U,
+        m_L=m_L,
         j_U=tuple(a.J * hi for a in acts),
         j_L=tuple(a.J * lo for a in acts),
         kbar_U=tuple(a.K_bar * hi for a in acts),
@@ -102,17 +143,15 @@ def model_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
     )
 
 
-def rho_L(b: ModelBounds, q: np.ndarray, link_acc_ref: np.ndarray, nrm: Norm) -> float:
+def rho_L(b: ModelBounds, g_bound, link_acc_ref, nrm: Norm) -> float:
     """rho_L >= ||w_L|| (3.18) for w_L = M (ddq_d + alpha de_L) + G + T_L (3.4), V_m = F = 0.
 
-    ``link_acc_ref`` is ddq_d + alpha de_L.
+    ``link_acc_ref`` is ddq_d + alpha de_L, ``g_bound`` is ``b.gravity_bound(q)``.
     """
-    n = q.shape[-1]
-    return (b.m_U * nrm(link_acc_ref) + nrm(b.gravity_bound(q))
-            + b.T_L_bound * math.sqrt(n))
+    return b.m_U * nrm(link_acc_ref) + nrm(g_bound) + b.T_L_norm
 
 
-def rho_eta(b: ModelBounds, i: int, r_L: np.ndarray, nrm: Norm) -> float:
+def rho_eta(b: ModelBounds, i: int, r_L, nrm: Norm) -> float:
     """rho_eta_i >= ||K_bar_i r_L||, the bound of w_eta_i (3.10) with u_L_dot = 0.
 
     This is the paper's Section V shortcut (derivative_mode 'zero'): the term 1/2 u_L_dot of
@@ -121,20 +160,18 @@ def rho_eta(b: ModelBounds, i: int, r_L: np.ndarray, nrm: Norm) -> float:
     return nrm(b.kbar_U[i] * r_L)
 
 
-def rho_pi(b: ModelBounds, i: int, q: np.ndarray, dq_m: np.ndarray, z: tuple,
-           eta: np.ndarray, nrm: Norm) -> float:
+def rho_pi(b: ModelBounds, i: int, g_bound, dq_m, z: tuple, eta, nrm: Norm) -> float:
     """rho_pi_i >= ||w_pi_i|| (3.18) for w_pi_i of (3.14) with u_eta_dot = 0.
 
     Terms: B_i dq_mi; Gamma_i K_i (Gamma_i q_mi - q) = Gamma_i K_bar_i z_i; T_mi; eta_i; and
     J_i Gamma_i^-1 ddq with ddq bounded through (3.42)-(3.43):
     ||ddq|| <= (||K_bar_1 z_1|| + ||K_bar_2 z_2|| + ||G|| + ||T_L||) / m_L.
+    ``g_bound`` is ``b.gravity_bound(q)``.
     """
-    n = q.shape[-1]
     acc_bound = (nrm(b.kbar_U[0] * z[0]) + nrm(b.kbar_U[1] * z[1])
-                 + nrm(b.gravity_bound(q)) + b.T_L_bound * math.sqrt(n)) / b.m_L   # (3.43)
-    j_over_gamma = float(np.max(b.j_U[i] / b.gamma[i]))
-    return (nrm(b.b_U[i] * dq_m) + nrm(b.gamma[i] * b.kbar_U[i] * z[i])
-            + b.T_m_bound * math.sqrt(n) + nrm(eta) + j_over_gamma * acc_bound)
+                 + nrm(g_bound) + b.T_L_norm) / b.m_L                       # (3.43)
+    return (nrm(b.b_U[i] * dq_m) + nrm(b.gk_U[i] * z[i])
+            + b.T_m_norm + nrm(eta) + b.j_over_gamma[i] * acc_bound)
 
 
 # --- Residual bounds for derivative_mode 'model' (nominal feedforward at every level) -------
@@ -173,13 +210,22 @@ def theta_range(links, uncertainty: float):
 def inertia_extremes(links, uncertainty: float, samples: int = 73) -> tuple[float, float]:
     """(min lambda_min, max lambda_max) of M(q) over the box (2.5).
 
-    Evaluated over the physical parameter box (every mass and length at 1 - u, 1, 1 + u:
-    the corners and mid-points) and, for arms, the relative angle q_2 on a grid of ``samples``
+    Single links (any n): M = diag(m_j L_j^2) does not depend on q, its eigenvalues are the
+    m_j L_j^2, each increasing in m_j and L_j; so over the box the extremes are exact in closed
+    form, min_j m_j L_j^2 (1 - u)^3 and max_j m_j L_j^2 (1 + u)^3 (the corners all low / all
+    high). These are the values the grid below attains at those corners (it contains them), to
+    rounding, without its 3^(2 n) parameter points (4.8e6 for n = 7).
+
+    Other arms: evaluated over the physical parameter box (every mass and length at 1 - u, 1,
+    1 + u: the corners and mid-points) and the relative angle q_2 on a grid of ``samples``
     points. (Over the theta box, treating the base parameters as independent, lambda_min would
     be attained at corners but is negative for the 2-link arm at +/-50 %: the theta box holds
-    non-physical combinations.) For the single link M = m L^2 is monotone and the corners are
-    exact.
+    non-physical combinations.)
     """
+    if type(links).__name__ == 'SingleLink':
+        inertia = links.mass * links.length ** 2
+        return (float(np.min(inertia)) * (1.0 - uncertainty) ** 3,
+                float(np.max(inertia)) * (1.0 + uncertainty) ** 3)
     n = links.n
     q = np.zeros((samples, n))
     if n > 1:
@@ -246,4 +292,4 @@ def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.nd
     per_joint = abs_Y[..., 0] * delta[0]
     for k in range(1, delta.size):
         per_joint = per_joint + abs_Y[..., k] * delta[k]
-    return np.sqrt(np.sum(per_joint * per_joint, axis=-1) + sigma)
+    return np.sqrt((per_joint * per_joint).sum(axis=-1) + sigma)   # ndarray.sum: np.sum unwrapped

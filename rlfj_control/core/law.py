@@ -66,8 +66,11 @@ def _scalar(x):
 
 
 def _sumsq(y):
-    """y^T y over the last axis: a float for one vector, an array (...) for a batch."""
-    return float(np.dot(y, y)) if y.ndim == 1 else np.einsum('...i,...i->...', y, y)
+    """y^T y over the last axis: a float for one vector (or one joint's float), an array (...)
+    for a batch."""
+    if type(y) is float:
+        return y * y
+    return float(y.dot(y)) if y.ndim == 1 else np.einsum('...i,...i->...', y, y)
 
 
 def _norms(smooth: bool, sigma: float):
@@ -167,6 +170,12 @@ class RobustLaw:
 
     ``derivative_mode='zero'`` is the paper's Section V simulation: u_L_dot = u_eta_dot = 0 in
     (3.10) and (3.14). With ``smooth_norms`` the robust terms use (3.44)-(3.45).
+
+    Speed: every constant (bounds, gains times gamma_2) is evaluated once here. For one joint
+    with one run's gains, a sample of one joint runs :meth:`step`'s same expressions on Python
+    floats (bounds :meth:`~.bounds.ModelBounds.as_floats`, trajectory
+    :meth:`~.trajectory.Sinusoid.as_floats`, :mod:`math` for sin and cos) and returns arrays (1,)
+    as for any n: the same operations in the same order, without a numpy call per operation.
     """
 
     def __init__(self, nominal, bounds: bnd.ModelBounds, gains: Gains, trajectory: Sinusoid,
@@ -177,15 +186,25 @@ class RobustLaw:
         self.trajectory = trajectory
         self.smooth_norms = smooth_norms
         self._norm_s, self._norm_m = _norms(smooth_norms, sigma)
-        self._inv_gamma = (1.0 / nominal.act1.gamma, 1.0 / nominal.act2.gamma)
         # gains as factors of (..., n) vectors; epsilons of batch shape G, per actuator
         self._alpha = _per_joint(_scalar(gains.alpha))
-        self._k_L = _per_joint(_scalar(gains.k_L))
         self._eps_L = _scalar(gains.eps_L)
-        self._k_eta = [_per_joint(_scalar(np.asarray(gains.k_eta)[..., i])) for i in (0, 1)]
-        self._k_pi = [_per_joint(_scalar(np.asarray(gains.k_pi)[..., i])) for i in (0, 1)]
         self._eps_eta = [_scalar(np.asarray(gains.eps_eta)[..., i]) for i in (0, 1)]
         self._eps_pi = [_scalar(np.asarray(gains.eps_pi)[..., i]) for i in (0, 1)]
+        self._gamma_2 = bounds.gamma_2                                    # (3.16)
+        self._kbar_TL = bounds.kbar_TL                                    # (2.10)
+        g2 = self._gamma_2       # k gamma_2 of (3.15), as the step multiplies them, (k g2) y
+        self._kg_L = _per_joint(_scalar(gains.k_L)) * g2
+        self._kg_eta = [_per_joint(_scalar(np.asarray(gains.k_eta)[..., i])) * g2 for i in (0, 1)]
+        self._kg_pi = [_per_joint(_scalar(np.asarray(gains.k_pi)[..., i])) * g2 for i in (0, 1)]
+        # one joint: per-joint constants as floats; one run's gains: float samples run on floats
+        one = nominal.n == 1
+        self._b = bounds.as_floats() if one else bounds
+        self._floats = one and all(isinstance(g, float) for g in (
+            self._alpha, self._kg_L, self._eps_L, *self._kg_eta, *self._kg_pi, *self._eps_eta,
+            *self._eps_pi))
+        self._trajectory_floats = trajectory.as_floats() if self._floats else None
+        self._inv_gamma = tuple(1.0 / g for g in self._b.gamma)
 
     @classmethod
     def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'RobustLaw':
@@ -197,47 +216,56 @@ class RobustLaw:
         traj = trajectory_from_params(p)
         return cls(nominal, bounds, gains, traj, p['smooth_norms'], p['sigma'])
 
-    def _term(self, y: np.ndarray, rho_fn, eps: float) -> tuple[np.ndarray, float]:
-        """Robust term of (3.17) / (3.44) for y, where rho_fn(norm) evaluates the bound."""
+    def _term(self, y, eps, rho_fn, *args) -> tuple:
+        """Robust term of (3.17) / (3.44) for y, where rho_fn(*args, norm) is the bound."""
         if self.smooth_norms:
-            rho_s, rho_m = rho_fn(self._norm_s), rho_fn(self._norm_m)
+            rho_s, rho_m = rho_fn(*args, self._norm_s), rho_fn(*args, self._norm_m)
             return _robust_term(y, rho_s, rho_m, self._norm_m(y), eps), rho_s
-        rho = rho_fn(self._norm_s)
+        rho = rho_fn(*args, self._norm_s)
         return _robust_term(y, rho, rho, self._norm_s(y), eps), rho
 
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample of the law at time t [s] from measured link and rotor states."""
-        b = self.bounds
-        q_d, dq_d, ddq_d, _ = self.trajectory(t)
+        floats = self._floats and np.shape(q) == (1,)    # one joint, one sample: Python floats
+        if floats:
+            t, q, dq, q_m1, dq_m1, q_m2, dq_m2 = (float(t), float(q[0]), float(dq[0]),
+                                                  float(q_m1[0]), float(dq_m1[0]),
+                                                  float(q_m2[0]), float(dq_m2[0]))
+        b = self._b
+        q_d, dq_d, ddq_d, _ = (self._trajectory_floats if floats else self.trajectory)(t)
         e_L = q_d - q                                                     # (3.1)
         de_L = dq_d - dq
         r_L = self._alpha * e_L + de_L                                    # (3.2)
         z = (q_m1 - q * self._inv_gamma[0], q_m2 - q * self._inv_gamma[1])          # (3.5)
         dz = (dq_m1 - dq * self._inv_gamma[0], dq_m2 - dq * self._inv_gamma[1])
         dq_m = (dq_m1, dq_m2)
-        gamma_2 = b.gamma_2                                               # (3.16)
+        g_bound = b.gravity_bound(q)
 
         acc_ref = ddq_d + self._alpha * de_L
-        v_L, rho_L = self._term(r_L, lambda nrm: bnd.rho_L(b, q, acc_ref, nrm), self._eps_L)
-        u_L = (self._k_L * gamma_2 * r_L + 2.0 * v_L) / b.kbar_TL        # (3.15), (3.17)
+        v_L, rho_L = self._term(r_L, self._eps_L, bnd.rho_L, b, g_bound, acc_ref)
+        u_L = (self._kg_L * r_L + 2.0 * v_L) / self._kbar_TL             # (3.15), (3.17)
+        half_u_L = 0.5 * u_L
 
         eta, u_eta, Pi, u_m, rho_eta, rho_pi = [], [], [], [], [], []
         for i in (0, 1):
-            eta_i = 0.5 * u_L - z[i]                                      # (3.7)
-            v_eta, rho_e = self._term(eta_i, lambda nrm: bnd.rho_eta(b, i, r_L, nrm),
-                                      self._eps_eta[i])
-            u_eta_i = self._k_eta[i] * gamma_2 * eta_i + v_eta            # (3.15)
+            eta_i = half_u_L - z[i]                                       # (3.7)
+            v_eta, rho_e = self._term(eta_i, self._eps_eta[i], bnd.rho_eta, b, i, r_L)
+            u_eta_i = self._kg_eta[i] * eta_i + v_eta                     # (3.15)
             Pi_i = u_eta_i - dz[i]                                        # (3.11)
-            v_pi, rho_p = self._term(
-                Pi_i, lambda nrm: bnd.rho_pi(b, i, q, dq_m[i], z, eta_i, nrm), self._eps_pi[i])
-            u_m_i = self._k_pi[i] * gamma_2 * Pi_i + v_pi                 # (3.15)
+            v_pi, rho_p = self._term(Pi_i, self._eps_pi[i], bnd.rho_pi, b, i, g_bound,
+                                     dq_m[i], z, eta_i)
+            u_m_i = self._kg_pi[i] * Pi_i + v_pi                          # (3.15)
             eta.append(eta_i), u_eta.append(u_eta_i), Pi.append(Pi_i), u_m.append(u_m_i)
             rho_eta.append(rho_e), rho_pi.append(rho_p)
 
-        x_norm = (_sumsq(r_L) + sum(_sumsq(e) for e in eta) + sum(_sumsq(p) for p in Pi)) ** 0.5
-        return LawOutput(q_d, dq_d, e_L, de_L, r_L, u_L, tuple(eta), tuple(u_eta), tuple(Pi),
-                         tuple(u_m), rho_L, tuple(rho_eta), tuple(rho_pi), gamma_2, x_norm)
-
+        x_norm = (_sumsq(r_L) + (_sumsq(eta[0]) + _sumsq(eta[1]))
+                  + (_sumsq(Pi[0]) + _sumsq(Pi[1]))) ** 0.5
+        vectors = (q_d, dq_d, e_L, de_L, r_L, u_L, *eta, *u_eta, *Pi, *u_m)
+        if floats:                                  # arrays (1,), as for any number of joints
+            vectors = tuple(np.array(vectors).reshape(len(vectors), 1))
+        return LawOutput(*vectors[:6], vectors[6:8], vectors[8:10], vectors[10:12],
+                         vectors[12:14], rho_L, tuple(rho_eta), tuple(rho_pi), self._gamma_2,
+                         x_norm)
 
 # =============================================================================================
 # derivative_mode 'model': the design as the analysis intends

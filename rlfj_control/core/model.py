@@ -48,9 +48,18 @@ class SingleLink:
     def n(self) -> int:
         return int(np.shape(self.mass)[-1])
 
+    # m L^2 and m g L, evaluated once (frozen: cached_property fills the instance dict)
+    @cached_property
+    def _mL2(self) -> np.ndarray:
+        return self.mass * self.length ** 2
+
+    @cached_property
+    def _mgL(self) -> np.ndarray:
+        return self.mass * self.gravity * self.length
+
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """M(q) (2.1), an n x n matrix."""
-        return np.diag(self.mass * self.length ** 2)
+        return np.diag(self._mL2)
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """V_m(q, dq) (2.1), an n x n matrix (zero for uncoupled single links)."""
@@ -59,16 +68,16 @@ class SingleLink:
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """G(q) (2.1), q (..., n)."""
         trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
-        return self.mass * self.gravity * self.length * trig
+        return self._mgL * trig
 
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Link acceleration solving M(q) ddq = tau - V_m dq - G (2.1), (..., n)."""
-        return (tau - self.gravity_torque(q)) / (self.mass * self.length ** 2)
+        return (tau - self.gravity_torque(q)) / self._mL2
 
     # --- batched forms (arrays of shape (..., n): many points at once), used by the law -----
     def theta(self) -> np.ndarray:
         """Base parameters [m L^2 per joint, m L per joint]."""
-        return np.concatenate((self.mass * self.length ** 2, self.mass * self.length))
+        return np.concatenate((self._mL2, self.mass * self.length))
 
     def with_params(self, mass, length) -> 'SingleLink':
         return SingleLink(np.asarray(mass, float), np.asarray(length, float), self.gravity,
@@ -79,7 +88,7 @@ class SingleLink:
         n = q.shape[-1]
         out = np.zeros(np.broadcast_shapes(q.shape, np.shape(self.mass)) + (n,))
         idx = np.arange(n)
-        out[..., idx, idx] = self.mass * self.length ** 2
+        out[..., idx, idx] = self._mL2
         return out
 
     def coriolis_b(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -88,15 +97,15 @@ class SingleLink:
 
     def gravity_b(self, q: np.ndarray) -> np.ndarray:
         """G(q) at the points q (..., n)."""
-        return self.mass * self.gravity * self.length * _trig(self.convention)(q)
+        return self._mgL * _trig(self.convention)(q)
 
     def forward_b(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq = M^-1 (tau - V_m dq - G) at the points (..., n) (3.42)."""
-        return (tau - self.gravity_b(q)) / (self.mass * self.length ** 2)
+        return (tau - self.gravity_b(q)) / self._mL2
 
     def mv_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """M(q) a + V_m(q, dq) v + G(q) at the points (..., n)."""
-        return self.mass * self.length ** 2 * a + self.gravity_b(q)
+        return self._mL2 * a + self.gravity_b(q)
 
     def regressor_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray,
                     a: np.ndarray) -> np.ndarray:
