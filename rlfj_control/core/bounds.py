@@ -282,14 +282,14 @@ def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.nd
     """Smooth upper bound of ||(M - M_hat) a + (V_m - V_m_hat) v + G - G_hat|| at P points.
 
     ``|| sqrt(Y^2 + sigma) delta ||`` with the smooth |.| and the smooth norm ||.||_s (3.45).
-    Points (..., n). The product with delta is summed term by term: elementwise, so each point's
-    value does not depend on the batch around it (a stacked ``@`` loops per point and is slow;
-    one BLAS product over all points may round a row differently by its position).
+    Points (..., n). The product with delta is summed term by term, in order (add.accumulate:
+    result_k = result_k-1 + term_k), so each point's value does not depend on the batch around
+    it (a stacked ``@`` loops per point and is slow; one BLAS product over all points may round
+    a row differently by its position). The order matters: the law differentiates this bound
+    numerically, which magnifies a change of 1e-16 in it to 1e-10 in rho_pi (a pairwise sum over
+    the row did that).
     """
     Y = links.regressor_b(q, dq, v, a)
-    abs_Y = np.sqrt(Y * Y + sigma)
-    delta = rb.delta_theta
-    per_joint = abs_Y[..., 0] * delta[0]
-    for k in range(1, delta.size):
-        per_joint = per_joint + abs_Y[..., k] * delta[k]
+    terms = np.sqrt(Y * Y + sigma) * rb.delta_theta
+    per_joint = np.add.accumulate(terms, axis=-1)[..., -1]
     return np.sqrt((per_joint * per_joint).sum(axis=-1) + sigma)   # ndarray.sum: np.sum unwrapped
