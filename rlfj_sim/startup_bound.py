@@ -1,0 +1,253 @@
+"""How much torque does the start-up need at least? A linear-program bound, for any controller.
+
+The paper's initial state has zero windup under full gravity (q = pi/2, G = m g L), while issue
+3 asks the link to be within ``tol`` of q_d (5.2) from t = 1 s on with actuators limited to
++/-50 N m. Whether a plant of the +/-50 % box can do that at all is a property of the plant,
+not of a control law: this module computes, for a single-link plant, a lower bound P* on the
+peak actuator torque max_t |u_mi(t)| of ANY input that starts from the plant's initial state
+and keeps |e_L(t)| <= tol on [t_on, t_end]. P* > limit means no controller can meet the
+figure on that plant; P* well below the limit means the plant allows it and a failure is the
+controller's.
+
+The bound is a linear program (scipy's HiGHS): the model (2.1)-(2.3) with the gravity torque
+G(q) = m g L sin q replaced by a free input g(t) held over each interval, constrained by what
+sin can be on the allowed range q in [q_lo, q_hi] (within [0, pi], where sin is concave):
+above the chord of sin over the range and below its tangents at 9 points, both at the
+interval's mid position. Every trajectory of the true plant that stays in the range is a
+feasible point (to the discretisation: inputs and g held over ``dt``; halving dt from 10 ms
+changes P* by 3e-4 N m on the nominal plant), so the LP's minimum is a lower bound on its peak. The
+linear part (springs, rotor inertia and damping, gear ratios, disturbances (5.3)) is the
+plant's own (:class:`~rlfj_sim.plant.Plant`'s model with gravity off), discretised exactly.
+
+:func:`achievable_start` brackets P* from above: an input that does it, found by sequential
+linear programming with gravity linearised, then checked by driving the plant itself open loop.
+
+``python -m rlfj_sim.startup_bound [--config config/robust.yaml]`` prints both for the nominal
+plant, the 20 seeded plants and the 256 corners of check_issue3's robustness section.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from rlfj_control.core.law import trajectory_from_params
+from rlfj_control.core.model import model_from_params
+
+N_TANGENTS = 9
+
+
+def _linear_part(pp: Mapping) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of dx/dt = A x + B w for one joint with gravity off, w = (u1, u2, T_L, T_m1,
+    T_m2): columns of the model's own derivative (exactly linear without gravity)."""
+    model = model_from_params(dict(pp, gravity_mps2=0.0))
+    n = 6
+
+    def f(x, w):
+        one = lambda v: np.array([v])  # noqa: E731
+        return model.derivative(x, one(w[0]), one(w[1]), one(w[2]), one(w[3]), one(w[4]))
+    zero_x, zero_w = np.zeros(n), np.zeros(5)
+    A = np.stack([f(np.eye(n)[j], zero_w) for j in range(n)], axis=1)
+    B = np.stack([f(zero_x, np.eye(5)[j]) for j in range(5)], axis=1)
+    return A, B
+
+
+def peak_torque_bound(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 1.0,
+                      t_end: float = 1.3, dt: float = 0.01,
+                      q_range: tuple[float, float] | None = None) -> float:
+    """Lower bound P* [N m] on max_t |u_mi(t)| of any input on [0, t_end] that keeps
+    |q(t) - q_d(t)| <= tol [rad] on [t_on, t_end] (q_d of the controller parameters ``cp``)
+    from the plant's initial state (q0, dq0 and rotors at zero windup), for a single-link plant
+    (gravity convention 'sin'); inf if no input does. q_range (default [pi/2 - 0.6, pi/2 +
+    1.2] rad): the positions the link may take, inside [0, pi]."""
+    res, _ = _program(pp, cp, tol, t_on, t_end, dt, q_range)
+    return float('inf') if res is None else float(res.fun)
+
+
+def achievable_start(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 1.0,
+                     t_end: float = 1.3, dt: float = 0.01, iterations: int = 12
+                     ) -> tuple[float, float, np.ndarray]:
+    """An input that does it: (peak [N m], max |e_L| on [t_on, t_end] [rad], u (N, 2)) of
+    the piecewise-constant rotor torques u (held over ``dt``) found by sequential linear
+    programming (gravity linearised about the previous iterate, 9 tenths of ``tol`` asked)
+    and then checked on the plant itself: :class:`~rlfj_sim.plant.Plant` (RK4 at its dt, the
+    true m g L sin q, the disturbances) driven open loop by u. The peak is an upper bound on
+    what the best controller needs, if the max |e_L| returned is <= tol."""
+    res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None)     # start: the relaxation
+    if res is None:
+        raise RuntimeError('startup_bound: no input keeps the link on q_d (relaxation '
+                           'infeasible)')
+    q = res.x[0:idx[0]:6]
+    around = 0.5 * (q[:-1] + q[1:])
+    u = None
+    for _ in range(iterations):
+        res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None, around=around)
+        if res is None:
+            raise RuntimeError('startup_bound: no input found (the linearised program is '
+                               'infeasible)')
+        x = res.x
+        q = x[0:idx[0]:6]
+        new = 0.5 * (q[:-1] + q[1:])
+        u = np.stack([x[idx[1]:idx[2]], x[idx[2]:idx[3]]], axis=1)
+        if np.max(np.abs(new - around)) < 1e-6:
+            break
+        around = new
+    peak, err = _open_loop(pp, cp, u, dt, t_on, t_end)
+    return peak, err, u
+
+
+def _open_loop(pp, cp, u, dt, t_on, t_end) -> tuple[float, float]:
+    """(max |u|, max |e_L| on [t_on, t_end]) of the plant driven by u held over dt."""
+    from rlfj_sim.plant import Plant
+    plant = Plant.from_params(dict(pp, torque_limit_Nm=[1e9, 1e9]))
+    q_ref = trajectory_from_params(cp)
+    hold = int(round(dt / plant.dt))
+    err = 0.0
+    for k in range(int(round(t_end / plant.dt)) + 1):
+        if plant.t >= t_on - 1e-9:
+            err = max(err, float(np.max(np.abs(q_ref(plant.t)[0] - plant.blocks()[0]))))
+        if k < len(u) * hold:
+            uk = u[k // hold]
+            plant.step(np.array([uk[0]]), np.array([uk[1]]))
+    return float(np.max(np.abs(u))), err
+
+
+def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None):
+    """The linear program: minimise P over x_0..x_N, u1, u2, g (N each), P. Gravity g over
+    each interval: between the chord and tangents of sin on q_range (a relaxation), or, with
+    ``around`` (N,), m g L sin linearised about those mid positions (one SLP step, within a
+    trust region of 0.1 rad). Returns (scipy result or None if infeasible, (nx, iu1, iu2,
+    ig, iP))."""
+    from scipy.linalg import expm
+    from scipy.optimize import linprog
+    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
+            or pp['gravity_convention'] != 'sin':
+        raise ValueError("startup_bound: a single-link plant with gravity_convention 'sin'")
+    N = int(round(t_end / dt))
+    lo, hi = q_range or (np.pi / 2 - 0.6, np.pi / 2 + 1.2)
+    if not 0.0 <= lo < hi <= np.pi:
+        raise ValueError(f'startup_bound: q_range [{lo}, {hi}] must lie inside [0, pi]')
+    m, L, g0 = pp['link_mass_kg'][0], pp['link_length_m'][0], pp['gravity_mps2']
+    mgl, M = m * g0 * L, m * L * L
+    A, B = _linear_part(pp)
+    Bg = np.zeros((6, 1))
+    Bg[1, 0] = -1.0 / M                                  # gravity acts on the link (2.1)
+    Bw = np.hstack([B[:, :2], Bg, B[:, 2:]])             # w = u1, u2, g, T_L, T_m1, T_m2
+    E = expm(np.block([[A, Bw], [np.zeros((6, 12))]]) * dt)
+    Ad, Bd = E[:6, :6], E[:6, 6:]
+    q_ref = trajectory_from_params(cp)
+    t = np.arange(N + 1) * dt
+    tm = t[:-1] + dt / 2
+    dist = np.stack([pp['T_L_amplitude_Nm'] * np.sin(pp['T_L_frequency_rad_s'] * tm),
+                     pp['T_m_amplitude_Nm'] * np.sin(pp['T_m_frequency_rad_s'] * tm),
+                     pp['T_m_amplitude_Nm'] * np.sin(pp['T_m_frequency_rad_s'] * tm)], 1)
+    nx = 6 * (N + 1)
+    iu1, iu2, ig, iP = nx, nx + N, nx + 2 * N, nx + 3 * N
+    nv = iP + 1
+    q0, dq0 = pp['q0_rad'][0], pp['dq0_rad_s'][0]
+    gam = (pp['gear_ratio_1'][0], pp['gear_ratio_2'][0])
+    x0 = np.array([q0, dq0, q0 / gam[0], dq0 / gam[0], q0 / gam[1], dq0 / gam[1]])
+    eq_rows, beq = [], []
+    for i in range(6):
+        eq_rows.append({i: 1.0})
+        beq.append(x0[i])
+    for k in range(N):           # x_{k+1} = Ad x_k + Bd (u1, u2, g, T_L, T_m1, T_m2)_k
+        for i in range(6):
+            row = {6 * (k + 1) + i: 1.0, iu1 + k: -Bd[i, 0], iu2 + k: -Bd[i, 1],
+                   ig + k: -Bd[i, 2]}
+            for j in range(6):
+                row[6 * k + j] = row.get(6 * k + j, 0.0) - Ad[i, j]
+            eq_rows.append(row)
+            beq.append(Bd[i, 3:] @ dist[k])
+    rows, rhs = [], []
+    chord = (np.sin(hi) - np.sin(lo)) / (hi - lo)
+    for k in range(N):
+        mid = {6 * k: 0.5, 6 * (k + 1): 0.5}             # q at the interval's middle
+        for iu in (iu1, iu2):                            # |u_i| <= P
+            rows += [{iu + k: 1.0, iP: -1.0}, {iu + k: -1.0, iP: -1.0}]
+            rhs += [0.0, 0.0]
+        if around is not None:   # g = m g L (sin a + cos a (q - a)), |q - a| <= 0.1 rad
+            a = around[k]
+            eq_rows.append({ig + k: 1.0, **{j: -mgl * np.cos(a) * c for j, c in mid.items()}})
+            beq.append(mgl * (np.sin(a) - np.cos(a) * a))
+            rows += [dict(mid), {j: -c for j, c in mid.items()}]
+            rhs += [a + 0.1, -(a - 0.1)]
+            continue
+        # g >= m g L (sin lo + chord (q - lo)): sin lies above its chord (concave on [0, pi])
+        rows.append({ig + k: -1.0, **{j: mgl * chord * c for j, c in mid.items()}})
+        rhs.append(-mgl * (np.sin(lo) - chord * lo))
+        for a in np.linspace(lo, hi, N_TANGENTS):        # g <= m g L (sin a + cos a (q - a))
+            rows.append({ig + k: 1.0, **{j: -mgl * np.cos(a) * c for j, c in mid.items()}})
+            rhs.append(mgl * (np.sin(a) - np.cos(a) * a))
+    for k in range(N + 1):
+        rows += [{6 * k: 1.0}, {6 * k: -1.0}]
+        rhs += [hi, -lo]
+        if t[k] >= t_on - 1e-9:
+            q_d = float(q_ref(t[k])[0][0])               # (5.2)
+            rows += [{6 * k: 1.0}, {6 * k: -1.0}]
+            rhs += [q_d + tol, -(q_d - tol)]
+    c = np.zeros(nv)
+    c[iP] = 1.0
+    res = linprog(c, A_ub=_matrix(rows, nv), b_ub=np.array(rhs), A_eq=_matrix(eq_rows, nv),
+                  b_eq=np.array(beq), bounds=[(None, None)] * nv, method='highs')
+    if res.status == 2:
+        return None, (nx, iu1, iu2, ig, iP)
+    if res.status != 0:
+        raise RuntimeError(f'startup_bound: the linear program failed: {res.message}')
+    return res, (nx, iu1, iu2, ig, iP)
+
+
+def _matrix(rows, nv):
+    from scipy import sparse
+    r = [i for i, row in enumerate(rows) for _ in row]
+    c = [j for row in rows for j in row]
+    v = [x for row in rows for x in row.values()]
+    return sparse.csr_matrix((v, (r, c)), shape=(len(rows), nv))
+
+
+def main(argv=None) -> int:
+    from rlfj_sim.check_issue3 import corner_plants, load, random_plants
+    ap = argparse.ArgumentParser(prog='startup_bound', description=__doc__.splitlines()[0])
+    ap.add_argument('--config', type=Path,
+                    default=Path(__file__).resolve().parents[1] / 'config' / 'robust.yaml')
+    ap.add_argument('--tol', type=float, default=2e-2, help='|e_L| bound from t_on [rad]')
+    ap.add_argument('--plants', type=int, default=20)
+    ap.add_argument('--seed', type=int, default=3)
+    ap.add_argument('--no-corners', action='store_true')
+    args = ap.parse_args(argv)
+    pp, cp = load(args.config)
+    limit = min(pp['torque_limit_Nm'])
+    plants = [('nominal', pp, None)] + random_plants(pp, args.plants, args.seed) \
+        + ([] if args.no_corners else corner_plants(pp))
+    t0 = time.perf_counter()
+    rows = []
+    print(f'peak rotor torque to keep |e_L| <= {args.tol:g} rad on [1, 1.3] s from the '
+          'initial state: lower bound (any input) and an input that does it (checked on the '
+          'plant)')
+    for name, p, _ in plants:
+        try:
+            low = peak_torque_bound(p, cp, args.tol)
+            high, err, _ = achievable_start(p, cp, args.tol)
+        except ValueError as exc:
+            print(exc, file=sys.stderr)
+            return 2
+        ok = err <= args.tol
+        rows.append((name, low, high if ok else float('inf')))
+        print(f'  {name:16s} >= {low:7.2f} N m   achieved {high:7.2f} N m '
+              f'(max |e_L| {err:.4f} rad{"" if ok else ", not within tol"})', flush=True)
+    feasible = [r for r in rows if r[2] <= limit]
+    impossible = [r for r in rows if r[1] > limit]
+    print(f'{len(rows)} plants ({time.perf_counter() - t0:.0f} s): {len(feasible)} shown '
+          f'feasible within +/-{limit:g} N m (an input found), {len(impossible)} shown '
+          f'impossible (bound above the limit), {len(rows) - len(feasible) - len(impossible)} '
+          f'undecided; largest lower bound {max(r[1] for r in rows):.2f} N m '
+          f'({max(rows, key=lambda r: r[1])[0]})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

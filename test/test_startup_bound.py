@@ -1,0 +1,58 @@
+"""The start-up torque bound (rlfj_sim.startup_bound): a lower bound that real runs respect."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rlfj_control.core.config import node_params
+from rlfj_sim.offline import simulate
+from rlfj_sim.startup_bound import main, peak_torque_bound
+
+from conftest import CONFIG
+
+
+@pytest.fixture(scope='module')
+def tuned():
+    return node_params(CONFIG / 'tuned.yaml', 'plant'), node_params(CONFIG / 'tuned.yaml',
+                                                                    'controller')
+
+
+def test_bound_lies_between_the_static_torque_and_a_real_controllers_peak(tuned):
+    pp, cp = tuned
+    bound = peak_torque_bound(pp, cp)
+    # On [1, 1.3] s the link is held near q_d: the springs carry at least gravity minus what
+    # M q_dd_d can take off, shared by two actuators whose rotors barely accelerate.
+    q_d = math.pi / 2 + math.sin(1.3)
+    static = 0.5 * (9.8 * math.sin(q_d + 0.02) - 1.0) - 1.0
+    assert static < bound
+    # tuned.yaml's run (the limit lifted) keeps |e_L| <= 2e-2 rad from 1 s within the range:
+    # one input the LP minimises over, so its peak is above the bound
+    trace = simulate(dict(pp, torque_limit_Nm=[1e6, 1e6], duration_s=1.3), cp)
+    assert np.max(np.abs(trace.e_L[trace.t >= 1.0])) <= 2e-2
+    assert bound <= np.max(np.abs(trace.command))
+
+
+def test_bound_grows_with_a_tighter_tolerance_and_a_heavier_link(tuned):
+    pp, cp = tuned
+    base = peak_torque_bound(pp, cp)
+    assert peak_torque_bound(pp, cp, tol=1e-3) > base
+    assert peak_torque_bound(dict(pp, link_mass_kg=[1.5]), cp) > base
+
+
+def test_two_link_plant_is_refused_by_name():
+    pp = node_params(CONFIG / 'two_link.yaml', 'plant')
+    cp = node_params(CONFIG / 'two_link.yaml', 'controller')
+    with pytest.raises(ValueError, match='single-link'):
+        peak_torque_bound(pp, cp)
+    assert main(['--config', str(CONFIG / 'two_link.yaml'), '--plants', '1']) == 2
+
+
+def test_an_input_found_does_it_on_the_plant_and_needs_at_least_the_bound(tuned):
+    pp, cp = tuned
+    from rlfj_sim.startup_bound import achievable_start
+    peak, err, u = achievable_start(pp, cp)
+    assert err <= 2e-2                       # checked on the Plant, open loop
+    assert u.shape == (130, 2) and peak == np.max(np.abs(u))
+    assert peak_torque_bound(pp, cp) <= peak < 50.0
