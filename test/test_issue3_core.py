@@ -55,6 +55,23 @@ def test_startup_reference_starts_the_cascade_at_rest(tuned):
         assert abs(out.u_m[i][0]) < 50.0
 
 
+def test_corrected_re_plan_at_the_second_sample_gives_no_kick():
+    """config/robust.yaml re-plans the start-up at the second sample, when the link has
+    already fallen for a millisecond (de_L != 0): the command moves smoothly through it (it
+    jumped by 246 N m when the cutoff was clipped before the start-up's first instant)."""
+    from rlfj_sim.offline import setup
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    plant, law, _ = setup(pp, cp)
+    u = []
+    for _ in range(5):
+        out = law.step(plant.t, *plant.blocks())
+        u.append(out.u_m[0][0])
+        plant.step(out.u_m[0], out.u_m[1])
+    assert law._replanned and law._t0 == pytest.approx(1e-3)
+    assert np.max(np.abs(np.diff(u))) < 1.0
+
+
 def test_cutoff_is_c4_and_its_derivatives_are_consistent():
     s = np.linspace(0.0, 1.0, 2001)
     f0, f1, f2 = _cutoff(s)

@@ -288,8 +288,13 @@ def _cutoff(s: np.ndarray):
     up to the 4th vanishes at s = 1 (the torque, which sees the 4th derivative of the
     reference, stays continuous). Among (1 - s)^5 (1 + 5 s + c2 s^2 + c3 s^3) this shape
     (c2 = c3 = 10) gave the smallest nominal open-loop rotor torque for the paper's start
-    (23 N m peak at T = 1 s, against 77 N m for c2 = c3 = 0), docs/design.md."""
-    s = np.clip(s, 0.0, 1.0)
+    (23 N m peak at T = 1 s, against 77 N m for c2 = c3 = 0), docs/design.md.
+
+    For s < 0 the polynomial continues (not clipped at psi(0)): the derivative stencils of a
+    sample at the start-up's first instant reach h before it, and a clipped psi would put a
+    jump of 30 de_L(t0) / T^2 into the third derivative of the reference there, which the
+    nested differences of u_m turned into a 250 N m one-sample kick at the 'corrected' re-plan."""
+    s = np.minimum(s, 1.0)
     u = 1.0 - s
     u3 = u * u * u
     u4 = u3 * u
