@@ -150,6 +150,21 @@ def test_one_joint_floats_equal_the_array_arithmetic(tmp_path, smooth):
                                                one.gamma_2, one.x_norm))
 
 
+@pytest.mark.parametrize('bad', [np.inf, -np.inf, np.nan])
+def test_one_joint_floats_diverged_state_gives_nan_as_the_arrays(tmp_path, bad):
+    """A diverged sample (q = +/-inf or nan) is nan through the floats as through numpy, not
+    an exception of math.sin."""
+    law = RobustLaw.from_params(controller(tmp_path, 'paper.yaml', 1))
+    state = [np.array([bad])] + [np.array([0.1]) for _ in range(5)]
+    one = law.step(0.5, *state)
+    with np.errstate(invalid='ignore'):
+        as_batch = law.step(0.5, *(s[None, :] for s in state))
+    want, got = fields(one), fields(as_batch)
+    assert np.isnan(one.rho_L) and np.all(np.isnan(one.u_m[0]))
+    for f in want:
+        np.testing.assert_array_equal(want[f], got[f], err_msg=f)
+
+
 @pytest.mark.parametrize('n', [1, 2, 3])
 def test_single_link_inertia_extremes_are_the_box_grid_values(n):
     """The closed form of bounds.inertia_extremes for single links (no 3^(2n) grid) equals the

@@ -101,8 +101,12 @@ class ModelBounds:
         """Per-joint bound on |G(q)| over the box; q (..., n), or one joint's float."""
         if self.convention == 'const':
             return self.g_U
-        xp = math if type(q) is float else np          # the same function, float or array
-        trig = xp.sin(q) if self.convention == 'sin' else xp.cos(q)
+        if type(q) is float:                 # the same function on a float, with math
+            if not math.isfinite(q):
+                return math.nan              # as numpy's sin(inf) (math's raises ValueError)
+            trig = math.sin(q) if self.convention == 'sin' else math.cos(q)
+        else:
+            trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
         return self.g_U * abs(trig)
 
 
