@@ -396,6 +396,8 @@ class ModelDerivativeLaw:
         self.dJ = np.stack(rb.dJ)
         self.dB = np.stack(rb.dB)
         self.J_U = np.stack(rb.J_U)
+        self._J_U_max = np.max(self.J_U, axis=1)                           # (2,), rho_pi_i
+        self._J_U_over_g_max = np.max(self.J_U * self.inv_gamma, axis=1)
         self.gamma_2 = bounds.gamma_2                                     # (3.16)
         self.kTL = bounds.kbar_TL
         self.alpha = _per_joint(_scalar(gains.alpha))                     # G (+ (1,))
@@ -441,10 +443,10 @@ class ModelDerivativeLaw:
 
     # --- smooth norms (3.45) over the last axis ------------------------------------------------
     def _ns(self, y):
-        return np.sqrt(np.sum(y * y, axis=-1) + self.sigma)
+        return np.sqrt((y * y).sum(axis=-1) + self.sigma)
 
     def _nm(self, y):
-        return np.sqrt(np.sum(y * y, axis=-1) + self.sigma) - self._root_sigma
+        return np.sqrt((y * y).sum(axis=-1) + self.sigma) - self._root_sigma
 
     def _robust(self, y, rho, eps, slope_max=0.0):
         """y rho_s^2 / (rho_s ||y||_m + eps + rho_s^2 / s_max): (3.44) with rho_s in the
@@ -612,10 +614,10 @@ class ModelDerivativeLaw:
         w_hat_pi = (self.J * du_eta + self.B * dqm + self.gamma * self.Kbar * z + eta
                     + J_over_g * ddq_hat_i)                                  # (3.14), nominal
         rb = self.rbounds
-        rho_pi = (self._ns(self.dJ * du_eta) + np.max(self.J_U, axis=1) * jac_F * a_err
+        rho_pi = (self._ns(self.dJ * du_eta) + self._J_U_max * jac_F * a_err
                   + self._ns(self.dB * dqm) + self._ns(self.gamma * self.dKbar * z)
                   + rb.T_m_bound * self.sqrt_n + self._ns(self.dJ * inv_g * ddq_hat_i)
-                  + np.max(self.J_U * inv_g, axis=1) * a_err)                # (..., 2)
+                  + self._J_U_over_g_max * a_err)                            # (..., 2)
         v_pi = self._robust(Pi, rho_pi, self.eps_pi, self.slope_max[2])
         u_m = w_hat_pi + self.k_pi * self.gamma_2 * Pi + v_pi                 # (3.15)
         r_L = r_all[0]
