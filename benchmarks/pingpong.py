@@ -127,7 +127,10 @@ def main(argv=None) -> int:
         out = {'mode': args.mode, 'executor': args.executor, 'joints': args.joints,
                'sent': sent, 'answered': len(rtt), 'wall_s': wall}
         if args.mode == 'rate':
-            out.update(rate_hz=args.rate_hz)
+            # a sample not answered within its period, or not at all: what the plant counts as
+            # a missed control period, for a loop that does no work
+            late = int(np.count_nonzero(ms > 1e3 / args.rate_hz)) + sent - len(rtt)
+            out.update(rate_hz=args.rate_hz, late_percent=100.0 * late / max(sent, 1))
         else:
             out.update(round_trips_per_s=len(rtt) / wall if wall else float('nan'))
         if len(ms):

@@ -107,6 +107,7 @@ def run_floor(workdir: Path, seconds: float) -> None:
         figure(f'floor_rtt_p50_ms[{executor},{transport}]', r['rtt_p50_ms'], 'ms', c)
         figure(f'floor_rtt_p99_ms[{executor},{transport}]', r['rtt_p99_ms'], 'ms', c)
         figure(f'floor_rtt_max_ms[{executor},{transport}]', r['rtt_max_ms'], 'ms', c)
+        figure(f'floor_late_percent[{executor},{transport}]', r['late_percent'], '%', c)
         FLOOR[(executor, transport)] = r
         r = pingpong(workdir, executor, transport, 'lockstep', min(seconds, 5.0))
         figure(f'floor_lockstep_round_trips_per_s[{executor},{transport}]',
