@@ -211,7 +211,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # Node-specific values of a params file win over -p (rcl applies '/**' first), so the
     # overrides go in a second params file, which wins over the first.
-    overrides = {'recorder': {'bag_path': str(bag)}, 'plant': {'start_subscribers': 2}}
+    overrides = {'recorder': {'bag_path': str(bag)},
+                 'plant': {'start_subscribers': 2, 'start_fault_publishers': 1}}
     if args.mode:
         overrides['plant']['mode'] = args.mode
     # Lockstep: the plant waits for every command, so a short wall-clock stall of a loaded

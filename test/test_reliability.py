@@ -522,3 +522,36 @@ def test_unknown_executor_in_the_environment_is_one_line_not_a_traceback():
     assert proc.returncode == 2, proc.stderr
     assert lines == ["[ERROR] environment variable RLFJ_EXECUTOR: executor 'fast': expected one "
                      "of single, events"], proc.stderr
+
+
+def test_plant_waits_for_the_fault_publisher_and_takes_its_earlier_request(
+        tmp_path, ros_node, node_process):
+    """start_fault_publishers = 1 (bringup's): a request made before the plant matched the
+    fault injector is not lost, because sample 0 waits for that match (the flake this fixes:
+    a scheduled failure that the plant never saw on a loaded machine)."""
+    from rlfj_msgs.msg import FaultEvent
+    from rlfj_control.core.timebase import set_stamp
+    from rlfj_control.nodes.common import EVENT_QOS
+
+    node, spin = ros_node
+    states = Collect(node, wire.JointState, wire.JOINT_STATES)
+    Collect(node, wire.JointState, wire.MOTOR_STATES)
+    Collect(node, Clock, wire.CLOCK)
+    events = Collect(node, FaultEvent, wire.FAULT_EVENTS, EVENT_QOS)
+    config = lockstep_plant_config(tmp_path, duration_s=0.5, start_subscribers=2,
+                                   start_fault_publishers=1)
+    node_process(CONTROLLER, ['--ros-args', '--params-file', config])
+    plant = node_process(PLANT, ['--ros-args', '--params-file', config])
+    wait_log(plant, 'waiting for 2 subscriber', timeout=30)
+    t_end = time.monotonic() + 3.0
+    while time.monotonic() < t_end:
+        spin()
+    assert states.msgs == [] and 'starting at t = 0' not in plant.output()
+    pub = node.create_publisher(FaultEvent, wire.FAULT_REQUESTS, EVENT_QOS)
+    req = FaultEvent(joint='joint1', actuator=2, kind=FaultEvent.FAILED, source='test')
+    set_stamp(req.header.stamp, 200_000_000)
+    pub.publish(req)
+    wait_log(plant, 'starting at t = 0', timeout=30)
+    wait_until(lambda: events.msgs, 30, spin, 'the FAILED event')
+    assert [(stamp_ns(e.header.stamp), e.joint, e.actuator, e.kind) for e in events.msgs] == \
+        [(200_000_000, 'joint1', 2, FaultEvent.FAILED)]

@@ -218,6 +218,10 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Matched subscribers /joint_states and /motor_states must have (and /clock one '
               'fewer: the controller does not take it) before sample 0 is published: 1 is the '
               'controller; bringup sets 2 (controller and recorder).', minimum=0, maximum=64),
+    ParamSpec('start_fault_publishers', 'integer', 0, '-',
+              'Matched publishers /fault_requests must have before sample 0 is published, so '
+              'that requests made before the plant started (transient local) are in: bringup '
+              'sets 1 (the fault injector).', minimum=0, maximum=64),
     ParamSpec('command_timeout_s', 'double', 0.1, 's',
               "Realtime: when no command has arrived for this long (wall clock), apply zero "
               "torque until one does (a crashed or hung controller must not leave its last "

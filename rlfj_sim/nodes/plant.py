@@ -91,8 +91,8 @@ class PlantNode(Node):
         self.pub_events = CountedPublisher(self, FaultEvent, wire.FAULT_EVENTS, EVENT_QOS)
         self.sub_commands = self.create_subscription(MotorCommand, wire.MOTOR_COMMANDS,
                                                      self.on_command, CONTROL_QOS)
-        self.create_subscription(FaultEvent, wire.FAULT_REQUESTS, self.on_fault_request,
-                                 EVENT_QOS)
+        self.sub_faults = self.create_subscription(FaultEvent, wire.FAULT_REQUESTS,
+                                                   self.on_fault_request, EVENT_QOS)
         self._wait_timer = self.create_timer(0.05, self.wait_to_start)
         self.get_logger().info(
             f"{p['mode']} plant, {len(self.joints)} joint(s) {self.joints}, dt {p['dt_s']} s, "
@@ -105,13 +105,17 @@ class PlantNode(Node):
 
         Matched means the DDS endpoints know each other, so the first sample reaches them:
         start_subscribers on /joint_states and /motor_states, all but the controller (which
-        does not take /clock) on /clock, and a publisher of /motor_commands.
+        does not take /clock) on /clock, a publisher of /motor_commands, and
+        start_fault_publishers publishers of /fault_requests (their earlier requests are
+        transient local: they arrive on matching, within the grace period).
         """
         need = self.params['start_subscribers']
         ready = (self.pub_links.get_subscription_count() >= need
                  and self.pub_motors.get_subscription_count() >= need
                  and self.pub_clock.get_subscription_count() >= need - 1
-                 and (need == 0 or self.sub_commands.get_publisher_count() >= 1))
+                 and (need == 0 or self.sub_commands.get_publisher_count() >= 1)
+                 and self.sub_faults.get_publisher_count()
+                 >= self.params['start_fault_publishers'])
         if not ready:
             self._ready_since = None
             return
