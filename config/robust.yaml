@@ -47,6 +47,7 @@ controller:
     derivative_mode: corrected     # (3.42) + the measured acceleration residual, fed forward
     startup_s: 1.0                 # start-up reference: windup built up over the first second
     rate_hz: 1000.0
+    command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     alpha_per_s: 25.0              # link stiffness after a failure: 1/2 K_bar_1 S_L alpha
     k_L: 5.0                       # link slope d u_L / d dq ~ 1.1 rad per rad/s
     k_eta: [30.0, 30.0]

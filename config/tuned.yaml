@@ -43,6 +43,7 @@ controller:
     derivative_mode: model         # u_L_dot, u_eta_dot from measured states + (3.42)
     startup_s: 1.0                 # start-up reference: windup built up over the first second
     rate_hz: 1000.0
+    command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     alpha_per_s: 25.0              # link stiffness after a failure: 1/2 K_bar_1 S_L alpha
     k_L: 110.0                     # the paper's
     k_eta: [40.0, 40.0]            # eta loop ~ 70 /s, Pi loop ~ 140 /s: reject (5.3) at 10 rad/s

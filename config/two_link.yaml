@@ -47,6 +47,7 @@ controller:
     derivative_mode: model         # u_L_dot, u_eta_dot from measured states + (3.42)
     startup_s: 1.0                 # start-up reference: windup built up over the first second
     rate_hz: 1000.0
+    command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     # Link level. The arm's M(q) has a light direction (lambda_min 0.113 kg m^2, ~(0.28, -0.96),
     # mostly joint 2) 25 x lighter than its heavy one (2.83): with the scalar link slope S_L =
     # (k_L gamma_2 + 2 s_L) / k_bar_TL the r_L loop runs at 1/2 S_L lambda_max(M^-1 K_bar_T),

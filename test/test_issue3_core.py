@@ -136,7 +136,7 @@ def test_sampled_check_takes_the_arms_light_inertia_direction():
 
 
 def test_baseline_is_motor_pd_plus_gravity_split_equally(tuned):
-    p = dict(tuned, law='pd_gravity', pd_kp=[100.0], pd_kd=[10.0])
+    p = dict(tuned, law='pd_gravity', pd_kp=[100.0], pd_kd=[10.0], command_limit_Nm=[0.0, 0.0])
     law = make_law(p)
     q, dq = np.array([1.2]), np.array([0.3])
     qm, dqm = np.array([1.5]), np.array([0.4])
@@ -146,6 +146,8 @@ def test_baseline_is_motor_pd_plus_gravity_split_equally(tuned):
     tau = 9.8 * np.sin(1.2) + 100 * (theta_d - 1.5) + 10 * (dq_d - 0.4)
     assert np.allclose(out.u_m[0], tau / 2) and np.allclose(out.u_m[1], tau / 2)
     assert np.isnan(out.rho_L) and np.all(out.eta[0] == 0)
+    limited = make_law(dict(p, command_limit_Nm=[50.0, 40.0])).step(0.5, q, dq, qm, dqm, qm, dqm)
+    assert tau / 2 > 50.0 and limited.u_m[0][0] == 50.0 and limited.u_m[1][0] == 40.0
 
 
 # --- the 2-link arm ------------------------------------------------------------------------
@@ -233,3 +235,19 @@ def test_corrected_mode_with_integral_keeps_an_off_nominal_plant_that_model_mode
         errors[config] = float(np.max(np.abs(trace.e_L[trace.t >= 1.0])))
     assert errors['tuned.yaml'] > 1.0, errors             # lost (at the torque limit)
     assert errors['robust.yaml'] < 2e-2, errors
+
+
+def test_command_limit_clips_the_commands_and_changes_nothing_applied():
+    """tuned.yaml's command_limit_Nm [50, 50]: the failed actuator's command (the law is not
+    told) stays at the rating instead of winding up to ~1e4 N m, and the run is the same."""
+    from rlfj_sim.offline import paper_failure
+    pp = node_params(CONFIG / 'tuned.yaml', 'plant')
+    cp = node_params(CONFIG / 'tuned.yaml', 'controller')
+    assert cp['command_limit_Nm'] == [50.0, 50.0]
+    pp = dict(pp, duration_s=4.0)
+    clipped = simulate(pp, cp, paper_failure(pp['joints']))
+    free = simulate(pp, dict(cp, command_limit_Nm=[0.0, 0.0]), paper_failure(pp['joints']))
+    assert np.max(np.abs(free.command[:, 1])) > 1000.0
+    assert np.max(np.abs(clipped.command)) == 50.0
+    assert np.array_equal(clipped.x, free.x) and np.array_equal(clipped.applied, free.applied)
+    assert np.array_equal(clipped.command, np.clip(free.command, -50.0, 50.0))

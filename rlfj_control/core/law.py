@@ -156,6 +156,25 @@ class LawOutput:
     x_norm: float          # ||x||, x = [r_L, eta_1, eta_2, Pi_1, Pi_2]
 
 
+class _CommandLimit:
+    """What every law shares at its output: the actuators' rating.
+
+    ``command_limit`` (2,) [N m] (params 'command_limit_Nm', set by :func:`make_law`): |u_mi|
+    is clipped to it where it is > 0. The plant applies at most its own limit anyway, so what
+    the actuators do is unchanged; the commands stay what an actuator can do, also for an
+    actuator that failed unnoticed (its loop otherwise winds its command up to ~1e4 N m).
+    """
+
+    command_limit = None
+
+    def _limited(self, out: LawOutput) -> LawOutput:
+        lim = self.command_limit
+        if lim is None:
+            return out
+        out.u_m = tuple(np.clip(u, -L, L) if L > 0.0 else u for u, L in zip(out.u_m, lim))
+        return out
+
+
 def _robust_term(y: np.ndarray, rho_s: float, rho_m: float, ny_m: float, eps: float) -> np.ndarray:
     """y rho_s^2 / (rho_m ||y||_m + eps): the form of v_L, v_eta_i, v_pi_i (3.17), (3.44).
 
@@ -165,7 +184,7 @@ def _robust_term(y: np.ndarray, rho_s: float, rho_m: float, ny_m: float, eps: fl
     return y * _per_joint(rho_s * rho_s / (rho_m * ny_m + eps))
 
 
-class RobustLaw:
+class RobustLaw(_CommandLimit):
     """u_m1, u_m2 from (3.15)-(3.17), with bounding functions from :mod:`.bounds`.
 
     ``derivative_mode='zero'`` is the paper's Section V simulation: u_L_dot = u_eta_dot = 0 in
@@ -263,9 +282,9 @@ class RobustLaw:
         vectors = (q_d, dq_d, e_L, de_L, r_L, u_L, *eta, *u_eta, *Pi, *u_m)
         if floats:                                  # arrays (1,), as for any number of joints
             vectors = tuple(np.array(vectors).reshape(len(vectors), 1))
-        return LawOutput(*vectors[:6], vectors[6:8], vectors[8:10], vectors[10:12],
-                         vectors[12:14], rho_L, tuple(rho_eta), tuple(rho_pi), self._gamma_2,
-                         x_norm)
+        return self._limited(LawOutput(*vectors[:6], vectors[6:8], vectors[8:10],
+                                       vectors[10:12], vectors[12:14], rho_L, tuple(rho_eta),
+                                       tuple(rho_pi), self._gamma_2, x_norm))
 
 # =============================================================================================
 # derivative_mode 'model': the design as the analysis intends
@@ -304,7 +323,7 @@ def _cutoff(s: np.ndarray):
     return u4 * u * P, u4 * (u * dP - 5.0 * P), u3 * (20.0 * P - 10.0 * u * dP + u * u * ddP)
 
 
-class ModelDerivativeLaw:
+class ModelDerivativeLaw(_CommandLimit):
     """The paper's cascade (3.1)-(3.17) with u_L_dot and u_eta_dot computed, not dropped.
 
     Why this and not the 'zero' shortcut: without 1/2 u_L_dot in w_eta_i (3.10), the eta_i
@@ -629,16 +648,17 @@ class ModelDerivativeLaw:
 
         def num(y):                     # (y_1, y_2) of (..., 2): floats for one sample
             return (y[0], y[1]) if y.ndim == 1 else (y[..., 0], y[..., 1])
-        return LawOutput(q_d, dq_d, q_d - q, dq_d - dq, r_L, uL_all[0], vec(eta), vec(u_eta),
-                         vec(Pi), vec(u_m), rho_L_all[0], num(rho_eta_all[0]), num(rho_pi),
-                         self.gamma_2, x_norm)
+        return self._limited(LawOutput(q_d, dq_d, q_d - q, dq_d - dq, r_L, uL_all[0], vec(eta),
+                                       vec(u_eta), vec(Pi), vec(u_m), rho_L_all[0],
+                                       num(rho_eta_all[0]), num(rho_pi), self.gamma_2,
+                                       x_norm))
 
 
 # =============================================================================================
 # law 'pd_gravity': the baseline a user might pick instead
 # =============================================================================================
 
-class BaselineLaw:
+class BaselineLaw(_CommandLimit):
     """PD plus gravity compensation from the nominal model, split equally between actuators.
 
     The PD acts on the motor angle referred to the link, theta = (Gamma_1 q_m1 + Gamma_2 q_m2)
@@ -682,9 +702,10 @@ class BaselineLaw:
         tau = (self.links.gravity_torque(q) + self.kp * (theta_d - theta)
                + self.kd * (dq_d - dtheta))
         z, nan = self._zero, math.nan
-        return LawOutput(q_d, dq_d, e_L, de_L, self.alpha * e_L + de_L, tau, (z, z), (z, z),
-                         (z, z), (self.half_gamma[0] * tau, self.half_gamma[1] * tau),
-                         nan, (nan, nan), (nan, nan), nan, nan)
+        return self._limited(LawOutput(
+            q_d, dq_d, e_L, de_L, self.alpha * e_L + de_L, tau, (z, z), (z, z), (z, z),
+            (self.half_gamma[0] * tau, self.half_gamma[1] * tau), nan, (nan, nan), (nan, nan),
+            nan, nan))
 
 
 def make_law(p: Mapping, gains: Gains | None = None):
@@ -692,12 +713,18 @@ def make_law(p: Mapping, gains: Gains | None = None):
 
     'robust' + 'zero': :class:`RobustLaw` (the paper's Section V shortcut, unchanged);
     'robust' + 'model': :class:`ModelDerivativeLaw`; 'pd_gravity': :class:`BaselineLaw`.
-    ``gains`` (a batch, say) replaces the gains and epsilons of ``p`` (robust law only).
+    ``gains`` (a batch, say) replaces the gains and epsilons of ``p`` (robust law only);
+    'command_limit_Nm' clips the commands (:class:`_CommandLimit`).
     """
     if p['law'] == 'pd_gravity':
         if gains is not None:
             raise ValueError("gains and epsilons apply to law 'robust', not 'pd_gravity'")
-        return BaselineLaw.from_params(p)
-    if p['derivative_mode'] in ('model', 'corrected'):
-        return ModelDerivativeLaw.from_params(p, gains)
-    return RobustLaw.from_params(p, gains)
+        law = BaselineLaw.from_params(p)
+    elif p['derivative_mode'] in ('model', 'corrected'):
+        law = ModelDerivativeLaw.from_params(p, gains)
+    else:
+        law = RobustLaw.from_params(p, gains)
+    limit = np.asarray(p['command_limit_Nm'], float)
+    if np.any(limit > 0.0):
+        law.command_limit = limit
+    return law

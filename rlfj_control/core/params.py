@@ -264,6 +264,10 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
     ParamSpec('windup_rate_limit_rad_s', 'double', 0.0, 'rad/s',
               "'model' mode: smooth limit on the windup-rate command u_eta_i (limited virtual "
               "control); 0: none.", minimum=0.0),
+    ParamSpec('command_limit_Nm', 'double_array', [0.0, 0.0], 'N m',
+              'Largest |u_m1|, |u_m2| the controller commands (the actuators\' rating); larger '
+              'commands are clipped, also for an actuator that failed unnoticed; 0: no clip.',
+              minimum=0.0, length='actuators'),
     ParamSpec('robust_slope_max', 'double_array', [0.0, 0.0, 0.0], 'mixed',
               "'model' mode: cap on the slope at zero of v_L (N m s/rad), v_eta_i (1/s), v_pi_i "
               "(N m s/rad): v = y rho^2 / (rho ||y|| + eps + rho^2 / cap); 0: no cap, the "
