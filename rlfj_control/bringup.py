@@ -195,8 +195,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         plant = node_params(params_file, 'plant')
         node_params(params_file, 'controller')
-        from rlfj_sim.offline import parse_faults
-        faults = [a for text in (args.fail or ['*:2@3.0']) if text != 'none'
+        from rlfj_sim.offline import PAPER_FAILURE, parse_faults
+        faults = [a for text in (args.fail or [PAPER_FAILURE]) if text != 'none'
                   for a in parse_faults(text, plant['joints'])]
     except (ParameterError, ValueError) as exc:
         print(f'bringup: {exc}', file=sys.stderr)

@@ -94,14 +94,12 @@ def simulate(plant_params: Mapping, controller_params: Mapping,
     return Trace(list(plant_params['joints']), t, x, applied, command, e_L, applied_faults)
 
 
-def paper_failure(joints: Sequence[str], at_time: float = 3.0) -> list[FaultAction]:
-    """Actuator 2 of every joint fails at ``at_time`` [s]: the paper's Fig. 3 scenario."""
-    return every_joint_fails(joints, 2, at_time)
+PAPER_FAILURE = '*:2@3.0'     # the paper's Fig. 3: actuator 2 of every joint fails at 3 s
 
 
-def every_joint_fails(joints: Sequence[str], actuator: int, at_time: float) -> list[FaultAction]:
-    """Actuator ``actuator`` of every joint fails at ``at_time`` [s]."""
-    return [FaultAction(at_time, j, actuator, True, 'command line') for j in range(len(joints))]
+def paper_failure(joints: Sequence[str]) -> list[FaultAction]:
+    """The paper's Fig. 3 scenario (:data:`PAPER_FAILURE`) for these joints."""
+    return parse_faults(PAPER_FAILURE, joints)
 
 
 def parse_fault(text: str, joints: Sequence[str]) -> FaultAction:
@@ -118,7 +116,7 @@ def parse_faults(text: str, joints: Sequence[str]) -> list[FaultAction]:
     name, actuator, at = _split_fault(text)
     if name != '*':
         return [parse_fault(text, joints)]
-    return every_joint_fails(joints, actuator, at)
+    return [FaultAction(at, j, actuator, True, 'command line') for j in range(len(joints))]
 
 
 def _split_fault(text: str) -> tuple[str, int, float]:

@@ -56,7 +56,7 @@ def test_bad_fault_text_is_refused(text, words):
 
 def test_star_fails_the_actuator_of_every_joint():
     joints = ['shoulder', 'elbow']
-    assert parse_faults('*:2@3.0', joints) == paper_failure(joints, 3.0)
+    assert parse_faults('*:2@3.0', joints) == paper_failure(joints)
     assert [(f.joint, f.actuator, f.at_time) for f in parse_faults('*:1@0.5', joints)] == \
         [(0, 1, 0.5), (1, 1, 0.5)]
     assert parse_faults('elbow:2@1', joints) == [parse_fault('elbow:2@1', joints)]

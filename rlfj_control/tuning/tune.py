@@ -49,9 +49,8 @@ from rlfj_control.core.config import node_params, read_params_file
 from rlfj_control.core.params import ParameterError
 from rlfj_sim.batch import (GAIN_COLUMNS, figures_of_trace, gain_row, row_params, sample_plants,
                             simulate_batch)
-from rlfj_sim.offline import Trace, paper_failure
+from rlfj_sim.offline import PAPER_FAILURE, Trace, paper_failure
 
-FAULT_AT_S = 3.0
 REFERENCE = {'e_both': 1e-3, 'e_fail': 5e-3, 'tv': 100.0}    # issue 3 thresholds
 QUICK = dict(candidates=4, rounds=1, plants=2)
 
@@ -89,16 +88,12 @@ def score_figures(both: Mapping, fail: Mapping) -> Scores:
     return Scores(e_both, e_fail, tv, n_limit, score)
 
 
-def faults_of(pp: Mapping):
-    """Actuator 2 of every joint fails at 3 s (the paper's Fig. 3 scenario)."""
-    return paper_failure(pp['joints'], FAULT_AT_S)
-
-
 def evaluate(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarray,
              progress=None, workers: int = 1) -> tuple[Scores, dict, dict]:
     """(scores, figures both, figures fail) of candidate rows on plants ``scales``."""
     both = simulate_batch(pp, cp, rows, scales, (), progress, workers)
-    fail = simulate_batch(pp, cp, rows, scales, faults_of(pp), progress, workers)
+    fail = simulate_batch(pp, cp, rows, scales, paper_failure(pp['joints']), progress,
+                          workers)
     return score_figures(both, fail), both, fail
 
 
@@ -269,7 +264,7 @@ def ros_runs(params: Path, out: Path, pp: Mapping) -> dict[str, Trace]:
     if exe is None:
         raise RuntimeError('bringup not found on PATH: source scripts/env.sh (or use --no-ros)')
     traces = {}
-    for name, fail in (('both', 'none'), ('fail', f'*:2@{FAULT_AT_S}')):
+    for name, fail in (('both', 'none'), ('fail', PAPER_FAILURE)):
         bag = out / f'ros_{name}'
         log = out / f'ros_{name}.log'
         with open(log, 'w') as f:
