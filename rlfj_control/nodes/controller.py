@@ -42,6 +42,7 @@ from rlfj_msgs.msg import ControllerState, MotorCommand
 
 MAX_UNPAIRED = 100   # samples kept while waiting for the other half of a snapshot
 LOG_THROTTLE_S = 1.0  # rejections of one reason are logged at most this often
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'   # rmw's name for an endpoint of a node not yet known
 
 
 class ControllerNode(Node):
@@ -248,9 +249,13 @@ class ControllerNode(Node):
             f'{wire.seconds_text(self._last[0])})')
 
     def _graph_nodes(self) -> tuple[set, set]:
-        """Nodes publishing /joint_states, nodes subscribing /motor_commands."""
+        """Nodes publishing /joint_states, nodes subscribing /motor_commands. An endpoint
+        whose node is not known yet (DDS discovered it before the node's name arrived: rmw
+        reports _NODE_NAME_UNKNOWN_) is left out, or a plant recorded under that placeholder
+        would look ended once its real name shows."""
         def nodes(infos):
-            return {(i.node_namespace, i.node_name) for i in infos}
+            return {(i.node_namespace, i.node_name) for i in infos
+                    if i.node_name != UNKNOWN_NODE}
         return (nodes(self.get_publishers_info_by_topic(wire.JOINT_STATES)),
                 nodes(self.get_subscriptions_info_by_topic(wire.MOTOR_COMMANDS)))
 
