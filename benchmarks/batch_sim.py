@@ -25,6 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from rlfj_control.core.bounds import Box  # noqa: E402
 from rlfj_control.core.config import node_params  # noqa: E402
 from rlfj_sim.batch import GAIN_COLUMNS, gain_row, sample_plants, simulate_batch  # noqa: E402
 from rlfj_sim.offline import paper_failure  # noqa: E402
@@ -49,7 +50,7 @@ def main(argv=None) -> int:
     pp['duration_s'] = args.duration
     rng = np.random.default_rng(0)
     rows = gain_row(cp) * rng.uniform(0.7, 1.3, size=(args.candidates, len(GAIN_COLUMNS)))
-    scales = sample_plants(len(pp['joints']), args.plants, 1, cp['uncertainty'])
+    scales = sample_plants(len(pp['joints']), args.plants, 1, Box.from_params(cp))
     faults = paper_failure(pp['joints']) if args.fault else []
     load0 = os.getloadavg()
     def cpu_s():            # this process and its finished workers [s]

@@ -48,7 +48,8 @@ controller:
     eps_pi: [0.1, 0.1]
     smooth_norms: false
     sigma: 1.0e-6
-    uncertainty: 0.5               # +/-50 % on every uncertain parameter
+    uncertainty: 0.5               # +/-50 % on every parameter of uncertain_parameters
+                                   # (default: all eight, link mass and length, J_i, B_i, K_i)
     T_L_bound_Nm: 0.1
     T_m_bound_Nm: 0.1
     qd_amplitude_rad: [1.0]        # q_d = sin t + pi/2 (5.2)

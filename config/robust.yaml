@@ -6,7 +6,7 @@
 # sensitivity to the model's link acceleration (3.42) drops from -2625 to -203 N m per
 # rad/s^2), inner gains 30 / 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 300 /s,
 # the stiffness that carries a failed actuator's share). docs/design.md section 4.
-# Uncertain parameters: all eight of rlfj_sim.batch.UNCERTAIN at +/-50 % (link mass and
+# Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
 # length, J_i, B_i, K_i). Figures: python -m rlfj_sim.check_issue3 --config config/robust.yaml
 /**:
   ros__parameters:
@@ -59,7 +59,8 @@ controller:
     robust_slope_max: [1.0, 50.0, 50.0]
     smooth_norms: true             # required by 'model' (Remark 3.5)
     sigma: 1.0e-2
-    uncertainty: 0.5               # +/-50 % on every uncertain parameter
+    uncertainty: 0.5               # +/-50 % on every parameter of uncertain_parameters
+                                   # (default: all eight, link mass and length, J_i, B_i, K_i)
     T_L_bound_Nm: 0.1
     T_m_bound_Nm: 0.1
     qd_amplitude_rad: [1.0]        # q_d = sin t + pi/2 (5.2)

@@ -54,7 +54,8 @@ controller:
     robust_slope_max: [50.0, 50.0, 50.0]
     smooth_norms: true             # required by 'model' (Remark 3.5)
     sigma: 1.0e-2
-    uncertainty: 0.5               # +/-50 % on every uncertain parameter
+    uncertainty: 0.5               # +/-50 % on every parameter of uncertain_parameters
+                                   # (default: all eight, link mass and length, J_i, B_i, K_i)
     T_L_bound_Nm: 0.1
     T_m_bound_Nm: 0.1
     qd_amplitude_rad: [1.0]        # q_d = sin t + pi/2 (5.2)

@@ -71,7 +71,8 @@ controller:
     smooth_norms: true             # required by 'model' (Remark 3.5)
     sigma: 1.0                     # smooth |.| of rho_L: 1e-2 gave 3 ms kinks where a = ddq_d +
                                    # alpha de_L crosses 0, spikes of ~100 N m through u_L_ddot
-    uncertainty: 0.5               # +/-50 % on every uncertain parameter
+    uncertainty: 0.5               # +/-50 % on every parameter of uncertain_parameters
+                                   # (default: all eight, link mass and length, J_i, B_i, K_i)
     T_L_bound_Nm: 0.1
     T_m_bound_Nm: 0.1
     qd_amplitude_rad: [0.5, 0.5]

@@ -22,15 +22,11 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from rlfj_control.core.law import Gains
-from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, check_value
+from rlfj_control.core.bounds import Box
+from rlfj_control.core.params import CONTROLLER_PARAMS, UNCERTAIN, ParameterError, check_value
 
 from .offline import Trace, lockstep, setup
 from .plant import FaultAction, Plant
-
-#: Uncertain model parameters (Section V: link mass and length, J_i, B_i, K_i; the gear ratios
-#: and gravity are known), the axis 1 of a plant-scale array.
-UNCERTAIN = ('link_mass_kg', 'link_length_m', 'J1_kgm2', 'J2_kgm2', 'B1_Nms_per_rad',
-             'B2_Nms_per_rad', 'K1_Nm_per_rad', 'K2_Nm_per_rad')
 
 #: Columns of a candidate row: the gains and epsilons of (3.2), (3.15), (3.17), actuator 1, 2.
 GAIN_COLUMNS = ('alpha_per_s', 'k_L', 'k_eta[0]', 'k_eta[1]', 'k_pi[0]', 'k_pi[1]', 'eps_L',
@@ -68,16 +64,19 @@ def gains_of_rows(rows: np.ndarray) -> Gains:
                  eps_L=c[..., 6], eps_eta=c[..., 7:9], eps_pi=c[..., 9:11])
 
 
-def sample_plants(n_joints: int, count: int, seed: int, uncertainty: float) -> np.ndarray:
-    """Scales (count, 8, n) of :data:`UNCERTAIN`: plant 0 is nominal (all 1), the others are
-    drawn uniformly and independently in [1 - u, 1 + u] with ``numpy.random.default_rng(seed)``."""
+def sample_plants(n_joints: int, count: int, seed: int, box: Box) -> np.ndarray:
+    """Scales (count, 8, n) of :data:`~rlfj_control.core.params.UNCERTAIN` (axis 1): plant 0
+    is nominal (all 1), the others are drawn uniformly and independently in
+    [1 - u_k, 1 + u_k] of the box with ``numpy.random.default_rng(seed)`` (a parameter the box
+    takes as known, u_k = 0, stays at 1)."""
     if count < 1:
         raise ValueError(f'plants: need at least 1, got {count}')
-    if not 0.0 <= uncertainty < 1.0:
-        raise ValueError(f'plants: uncertainty must be in [0, 1), got {uncertainty:g}')
+    u = np.asarray(box.u, float)
+    if np.any(u < 0.0) or np.any(u >= 1.0):
+        raise ValueError(f'plants: every relative bound must be in [0, 1), got {box.u}')
     rng = np.random.default_rng(seed)
-    scales = rng.uniform(1.0 - uncertainty, 1.0 + uncertainty,
-                         size=(count, len(UNCERTAIN), n_joints))
+    u = u[:, None]
+    scales = rng.uniform(1.0 - u, 1.0 + u, size=(count, len(UNCERTAIN), n_joints))
     scales[0] = 1.0
     return scales
 

@@ -6,7 +6,9 @@ Sections (each can be chosen with ``--only``):
   the +/-50 % bounds, (5.2)-(5.3), +/-50 N m limit) with ``--config`` (config/tuned.yaml), both
   actuators and actuator 2 failing at t = 3 s (the controller is not told).
 * ``robust``: the same config (or ``--robust-config``) on 20 seeded random plants (every
-  uncertain parameter independently within +/-50 % of nominal) plus every corner of the box,
+  uncertain parameter independently within +/-50 % of nominal; which are uncertain, and the
+  bound, are the config's ``uncertain_parameters`` and ``uncertainty``) plus every corner of
+  the box,
   both scenarios, in the batch simulator (rlfj_sim.batch: every run equal to its single
   offline run) over the 2 cores; the worst plant named.
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
@@ -31,9 +33,11 @@ from typing import Mapping
 
 import numpy as np
 
+from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
-from rlfj_sim.batch import UNCERTAIN, gain_row, simulate_batch
+from rlfj_control.core.params import UNCERTAIN
+from rlfj_sim.batch import gain_row, simulate_batch
 from rlfj_sim.offline import Trace, paper_failure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -94,13 +98,16 @@ def pair(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
 
 
 # --- plants -------------------------------------------------------------------------------------
-def random_plants(pp: Mapping, count: int, seed: int, u: float = 0.5):
+def random_plants(pp: Mapping, count: int, seed: int, box: Box):
+    """``count`` plants drawn uniformly in the box (seeded); a parameter it takes as known keeps
+    its nominal value (the draw is made all the same, so the other draws do not depend on it)."""
     rng = np.random.default_rng(seed)
     out = []
     for k in range(count):
         p = dict(pp)
         scale = {}
         for name in UNCERTAIN:
+            u = box.rel(name)
             f = rng.uniform(1 - u, 1 + u, size=len(p[name]))
             p[name] = [v * s for v, s in zip(pp[name], f)]
             scale[name] = [float(s) for s in f]
@@ -108,15 +115,20 @@ def random_plants(pp: Mapping, count: int, seed: int, u: float = 0.5):
     return out
 
 
-def corner_plants(pp: Mapping, u: float = 0.5):
+def corner_plants(pp: Mapping, box: Box):
+    """The 2^k corners of the box over its k uncertain parameters, named by the sign of each
+    parameter of UNCERTAIN in order ('+', '-', or '0' for one taken as known)."""
+    names = box.uncertain()
     out = []
-    for signs in itertools.product((-1, 1), repeat=len(UNCERTAIN)):
+    for signs in itertools.product((-1, 1), repeat=len(names)):
+        sign = dict(zip(names, signs))
         p = dict(pp)
         scale = {}
-        for name, s in zip(UNCERTAIN, signs):
-            p[name] = [v * (1 + s * u) for v in pp[name]]
-            scale[name] = 1 + s * u
-        tag = ''.join('+' if s > 0 else '-' for s in signs)
+        for name in UNCERTAIN:
+            s = sign.get(name, 0)
+            p[name] = [v * (1 + s * box.rel(name)) for v in pp[name]]
+            scale[name] = 1 + s * box.rel(name)
+        tag = ''.join({1: '+', -1: '-', 0: '0'}[sign.get(name, 0)] for name in UNCERTAIN)
         out.append((f'corner{tag}', p, scale))
     return out
 
@@ -179,10 +191,13 @@ def section_nominal(rep: Report, config: Path) -> None:
 
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
                    workers: int, verbose: bool = True) -> tuple[str, Mapping] | None:
-    print(f'\n== robust: {config.name} on {count} random plants (seed {seed})'
-          + (' + the 256 corners of the box' if corners else '') + f', {workers} processes')
     pp, cp = load(config)
-    plants = random_plants(pp, count, seed) + (corner_plants(pp) if corners else [])
+    box = Box.from_params(cp)
+    print(f'\n== robust: {config.name} on {count} random plants (seed {seed})'
+          + (f' + the {2 ** len(box.uncertain())} corners of the box' if corners else '')
+          + f', {workers} processes; uncertain +/-{cp["uncertainty"]:g}: '
+          + ', '.join(box.uncertain()))
+    plants = random_plants(pp, count, seed, box) + (corner_plants(pp, box) if corners else [])
     t0 = time.perf_counter()
     results = batch_pairs(pp, cp, plants, workers)
     print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '

@@ -210,6 +210,7 @@ def _matrix(rows, nv):
 
 
 def main(argv=None) -> int:
+    from rlfj_control.core.bounds import Box
     from rlfj_sim.check_issue3 import corner_plants, load, random_plants
     ap = argparse.ArgumentParser(prog='startup_bound', description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path,
@@ -221,8 +222,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
     limit = min(pp['torque_limit_Nm'])
-    plants = [('nominal', pp, None)] + random_plants(pp, args.plants, args.seed) \
-        + ([] if args.no_corners else corner_plants(pp))
+    box = Box.from_params(cp)
+    plants = [('nominal', pp, None)] + random_plants(pp, args.plants, args.seed, box) \
+        + ([] if args.no_corners else corner_plants(pp, box))
     t0 = time.perf_counter()
     rows = []
     print(f'peak rotor torque to keep |e_L| <= {args.tol:g} rad on [1, 1.3] s from the '

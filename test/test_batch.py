@@ -3,9 +3,11 @@ rlfj_sim.offline.simulate of its own gains and plant, for both derivative modes,
 import numpy as np
 import pytest
 
+from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
-from rlfj_sim.batch import (GAIN_COLUMNS, UNCERTAIN, figures_of_trace, gain_row, gains_of_rows,
+from rlfj_control.core.params import UNCERTAIN
+from rlfj_sim.batch import (GAIN_COLUMNS, figures_of_trace, gain_row, gains_of_rows,
                             plants_params, row_params, sample_plants, simulate_batch)
 from rlfj_sim.check_issue3 import run_figures
 from rlfj_sim.offline import parse_fault, simulate
@@ -39,7 +41,7 @@ def test_every_batch_run_equals_its_single_run(config, duration):
     pp['duration_s'] = duration
     faults = [parse_fault('joint1:2@0.6', pp['joints'])]
     rows = candidates(cp, 3, seed=1)
-    scales = sample_plants(1, 2, seed=2, uncertainty=0.5)
+    scales = sample_plants(1, 2, seed=2, box=Box.of(0.5))
     batch = simulate(plants_params(pp, scales), cp, faults, gains_of_rows(rows), (3, 2))
     assert batch.x.shape == (int(duration * 1000) + 1, 3, 2, 6)
     assert [(f.at_time, f.actuator) for f in batch.faults] == [(0.6, 2)]
@@ -63,7 +65,7 @@ def test_streamed_figures_equal_the_figures_of_the_recorded_runs():
     pp['duration_s'] = 4.2
     faults = [parse_fault('joint1:2@3.0', pp['joints'])]
     rows = candidates(cp, 2, seed=3)
-    scales = sample_plants(1, 2, seed=4, uncertainty=0.5)[1:]           # one random plant
+    scales = sample_plants(1, 2, seed=4, box=Box.of(0.5))[1:]           # one random plant
     figs = simulate_batch(pp, cp, rows, scales, faults)
     for c in range(2):
         for p in range(1):
@@ -85,8 +87,8 @@ def test_streamed_figures_equal_the_figures_of_the_recorded_runs():
     (lambda pp, cp: gains_of_rows(-np.ones((1, 11))), "candidate gains: parameter 'alpha_per_s'"),
     (lambda pp, cp: plants_params(pp, np.ones((2, 3, 1))), r'expected an array \(P, 8, 1\)'),
     (lambda pp, cp: plants_params(pp, np.zeros((2, 8, 1))), 'must be finite and > 0'),
-    (lambda pp, cp: sample_plants(1, 0, 1, 0.5), 'need at least 1'),
-    (lambda pp, cp: sample_plants(1, 3, 1, 1.5), 'uncertainty must be in'),
+    (lambda pp, cp: sample_plants(1, 0, 1, box=Box.of(0.5)), 'need at least 1'),
+    (lambda pp, cp: sample_plants(1, 3, 1, Box.of(1.5)), 'every relative bound must be in'),
     (lambda pp, cp: simulate_batch(pp, dict(cp, law='pd_gravity'), np.ones((1, 11)),
                                    np.ones((1, 8, 1))), "tunes law 'robust'"),
 ])
@@ -104,7 +106,7 @@ def test_candidates_split_over_two_processes_give_the_same_figures():
     pp['duration_s'] = 4.1                   # every window of the figures non-empty
     faults = [parse_fault('joint1:2@3.0', pp['joints'])]
     rows = candidates(cp, 3, seed=5)
-    scales = sample_plants(1, 2, seed=6, uncertainty=0.5)
+    scales = sample_plants(1, 2, seed=6, box=Box.of(0.5))
     seen = []
     one = simulate_batch(pp, cp, rows, scales, faults)
     two = simulate_batch(pp, cp, rows, scales, faults, seen.append, workers=2)

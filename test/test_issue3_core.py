@@ -8,6 +8,7 @@ from rlfj_control.core.config import node_params
 from rlfj_control.core.law import (BaselineLaw, ModelDerivativeLaw, RobustLaw, _cutoff,
                                    _soft_limit, make_law)
 from rlfj_control.core.model import TwoLink, model_from_params
+from rlfj_control.core.params import UNCERTAIN
 from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_sim.offline import simulate
 
@@ -103,13 +104,52 @@ def test_capped_robust_term_satisfies_lemma_b1_with_the_enlarged_epsilon(tuned):
 
 def test_residual_bound_dominates_the_true_residual_over_the_box(tuned):
     nominal = model_from_params(tuned)
-    rb = bnd.residual_bounds(nominal, 0.5, 0.1, 0.1)
+    rb = bnd.residual_bounds(nominal, bnd.Box.of(0.5), 0.1, 0.1)
     for _ in range(200):
         f = RNG.uniform(0.5, 1.5, size=2)
         true = nominal.links.with_params(nominal.links.mass * f[0], nominal.links.length * f[1])
         q, dq, v, a = (RNG.normal(size=(1, 1)) * 3 for _ in range(4))
         res = true.mv_b(q, dq, v, a) - nominal.links.mv_b(q, dq, v, a)
         assert np.linalg.norm(res) <= bnd.link_residual(nominal.links, rb, q, dq, v, a, 1e-6)[0]
+
+
+def test_known_parameters_tighten_the_bounds_and_the_plants_drawn(tuned):
+    """uncertain_parameters without the link length and K_2: those bounds are the nominal
+    values, the others keep +/-50 %; the random plants and corners of check_issue3 and the batch
+    draws hold them at nominal, and the residual bound still dominates the true residual."""
+    from rlfj_sim.batch import sample_plants
+    from rlfj_sim.check_issue3 import corner_plants, random_plants
+    known = ('link_length_m', 'K2_Nm_per_rad')
+    p = dict(tuned, uncertain_parameters=[k for k in UNCERTAIN if k not in known])
+    box = bnd.Box.from_params(p)
+    nominal = model_from_params(p)
+    b = bnd.model_bounds(nominal, box, 0.1, 0.1)
+    assert (b.m_L, b.m_U) == pytest.approx((0.5, 1.5))           # m L^2 with L exact
+    assert float(b.g_U[0]) == pytest.approx(1.5 * 9.8)
+    assert float(b.kbar_L[1][0]) == float(b.kbar_U[1][0]) == 10.0
+    assert (float(b.kbar_L[0][0]), float(b.kbar_U[0][0])) == (5.0, 15.0)
+    assert b.kbar_TL == pytest.approx(15.0)
+    full = bnd.model_bounds(nominal, bnd.Box.of(0.5), 0.1, 0.1)
+    assert (full.m_L, full.m_U, full.kbar_TL) == pytest.approx((0.125, 3.375, 10.0))
+    rb = bnd.residual_bounds(nominal, box, 0.1, 0.1)
+    assert rb.dKbar[1][0] == 0.0 and rb.rel_K == 0.5
+    for _ in range(200):
+        true = nominal.links.with_params(nominal.links.mass * RNG.uniform(0.5, 1.5),
+                                         nominal.links.length)
+        q, dq, v, a = (RNG.normal(size=(1, 1)) * 3 for _ in range(4))
+        res = true.mv_b(q, dq, v, a) - nominal.links.mv_b(q, dq, v, a)
+        assert np.linalg.norm(res) <= bnd.link_residual(nominal.links, rb, q, dq, v, a, 1e-6)[0]
+    pp = node_params(CONFIG / 'tuned.yaml', 'plant')
+    corners = corner_plants(pp, box)
+    assert len(corners) == 2 ** 6 and len({name for name, _, _ in corners}) == 64
+    assert all(name[6 + 1] == '0' and name[6 + 7] == '0' for name, _, _ in corners)
+    drawn = random_plants(pp, 5, 3, box) + corners
+    assert all(plant[k] == pp[k] for _, plant, _ in drawn for k in known)
+    assert all(plant['link_mass_kg'] != pp['link_mass_kg'] for _, plant, _ in drawn)
+    scales = sample_plants(1, 6, 2, box)
+    assert np.all(scales[:, [1, 7]] == 1.0) and np.all(scales[1:, [0, 2, 3, 4, 5, 6]] != 1.0)
+    with pytest.raises(ValueError, match='unknown parameter.*mass.*one of link_mass_kg'):
+        bnd.Box.of(0.5, ['mass'])
 
 
 def test_sampled_data_check_flags_the_paper_and_passes_tuned(paper, tuned):
@@ -157,7 +197,7 @@ def arm(convention='sin'):
 
 def test_two_link_property_1_inertia_symmetric_positive_definite_and_bounded():
     links = arm()
-    m_L, m_U = bnd.inertia_extremes(links, 0.5)
+    m_L, m_U = bnd.inertia_extremes(links, bnd.Box.of(0.5))
     q = RNG.uniform(-np.pi, np.pi, size=(500, 2))
     for th in (links, links.with_params(links.mass * 0.5, links.length * 1.5)):
         M = th.inertia_b(q)
@@ -227,7 +267,8 @@ def test_corrected_mode_with_integral_keeps_an_off_nominal_plant_that_model_mode
     planned at the second sample, k_I_L) against tuned.yaml on random plant #17 of
     check_issue3 (seed 3), 3 s, both actuators, +/-50 N m."""
     from rlfj_sim.check_issue3 import random_plants
-    name, plant, _ = random_plants(node_params(CONFIG / 'tuned.yaml', 'plant'), 20, 3)[17]
+    box = bnd.Box.from_params(node_params(CONFIG / 'tuned.yaml', 'controller'))
+    name, plant, _ = random_plants(node_params(CONFIG / 'tuned.yaml', 'plant'), 20, 3, box)[17]
     plant = dict(plant, duration_s=3.0)
     errors = {}
     for config in ('tuned.yaml', 'robust.yaml'):

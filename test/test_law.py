@@ -114,7 +114,7 @@ def test_bounding_functions_bound_w_for_plants_in_the_box(cparams):
 
 
 def test_bounds_are_the_box_extremes(cparams):
-    b = bnd.model_bounds(model_from_params(cparams), 0.5, 0.1, 0.1)
+    b = bnd.model_bounds(model_from_params(cparams), bnd.Box.of(0.5), 0.1, 0.1)
     assert b.m_U == pytest.approx(1.5 ** 3) and b.m_L == pytest.approx(0.5 ** 3)
     assert b.lambda_1 == pytest.approx(0.5 * 0.125)                               # (3.19)
     assert b.gravity_bound(np.array([np.pi / 2]))[0] == pytest.approx(9.8 * 1.5 ** 2)

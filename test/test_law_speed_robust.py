@@ -168,23 +168,25 @@ def test_one_joint_floats_diverged_state_gives_nan_as_the_arrays(tmp_path, bad):
 @pytest.mark.parametrize('n', [1, 2, 3])
 def test_single_link_inertia_extremes_are_the_box_grid_values(n):
     """The closed form of bounds.inertia_extremes for single links (no 3^(2n) grid) equals the
-    extremes of eig M over every mass and length at 1 - u, 1, 1 + u, and bounds random plants
-    of the box."""
+    extremes of eig M over every mass at 1 - u_m, 1, 1 + u_m and every length at 1 - u_L, 1,
+    1 + u_L (here u_m != u_L), and bounds random plants of the box."""
     import itertools
 
-    from rlfj_control.core.bounds import inertia_extremes
+    from rlfj_control.core.bounds import Box, inertia_extremes
     from rlfj_control.core.model import SingleLink
 
     links = SingleLink(RNG.uniform(0.5, 2.0, n), RNG.uniform(0.3, 1.5, n), 9.8)
-    u = 0.4
-    m_L, m_U = inertia_extremes(links, u)
+    u_m, u_l = 0.4, 0.15
+    box = Box((u_m, u_l) + (0.3,) * 6)
+    m_L, m_U = inertia_extremes(links, box)
     ev = [np.linalg.eigvalsh(links.with_params(links.mass * np.array(f[:n]),
                                                links.length * np.array(f[n:])).inertia(None))
-          for f in itertools.product((1 - u, 1.0, 1 + u), repeat=2 * n)]
+          for f in itertools.product(*([(1 - u_m, 1.0, 1 + u_m)] * n
+                                       + [(1 - u_l, 1.0, 1 + u_l)] * n))]
     assert m_L == pytest.approx(min(e.min() for e in ev), rel=1e-14)
     assert m_U == pytest.approx(max(e.max() for e in ev), rel=1e-14)
     for _ in range(200):
-        arm = links.with_params(links.mass * RNG.uniform(1 - u, 1 + u, n),
-                                links.length * RNG.uniform(1 - u, 1 + u, n))
+        arm = links.with_params(links.mass * RNG.uniform(1 - u_m, 1 + u_m, n),
+                                links.length * RNG.uniform(1 - u_l, 1 + u_l, n))
         e = np.linalg.eigvalsh(arm.inertia(None))
         assert m_L <= e.min() and e.max() <= m_U

@@ -38,6 +38,10 @@ def test_paper_yaml_holds_the_papers_numbers():
     ('alpha_per_s', float('nan'), ["'alpha_per_s'", 'finite']),
     ('link_mass_kg', [1.0, 2.0], ["'link_mass_kg'", 'one entry per joint']),
     ('uncertainty', 1.5, ["'uncertainty'", '<= 0.95']),
+    ('uncertain_parameters', ['link_mass_kg', 'link_mass'],
+     ["'uncertain_parameters'[1] = 'link_mass'", 'each one of link_mass_kg, link_length_m']),
+    ('uncertain_parameters', ['K1_Nm_per_rad', 'K1_Nm_per_rad'],
+     ["'uncertain_parameters'", 'unique']),
 ])
 def test_bad_controller_value_is_refused_naming_parameter_and_rule(name, value, words):
     with pytest.raises(ParameterError) as err:

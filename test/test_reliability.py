@@ -217,6 +217,8 @@ def test_bad_parameters_refused_at_start_up_with_one_line(tmp_path):
         'law': (CONTROLLER, ['-p', 'law:=magic'], 'one of robust'),
         'derivative_mode': (CONTROLLER, ['-p', 'derivative_mode:=guess'], 'one of zero'),
         'uncertainty': (CONTROLLER, ['-p', 'uncertainty:=1.5'], '<= 0.95'),
+        'uncertain_parameters': (CONTROLLER, ['-p', 'uncertain_parameters:=[mass]'],
+                                 'each one of link_mass_kg'),
         'k_L': (CONTROLLER, ['-p', 'k_L:=110'], 'floating-point'),
         'watchdog_s': (CONTROLLER, ['-p', 'watchdog_s:=0.0'], '> 0'),
         'command_timeout_s': (PLANT, ['-p', 'command_timeout_s:=-1.0'], '>= 0'),

@@ -5,6 +5,7 @@ import re
 import numpy as np
 import pytest
 
+from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.tuning.tune import evaluate, main
 from rlfj_sim.batch import gain_row, sample_plants
@@ -30,7 +31,7 @@ def test_quick_tune_writes_a_loadable_params_file_with_the_printed_score(tmp_pat
         'alpha_per_s', 'k_L', 'k_eta', 'k_pi', 'eps_L', 'eps_eta', 'eps_pi'}
     # the score of the written gains, evaluated afresh on the same seeded plants
     pp['duration_s'] = float(DURATION)
-    scales = sample_plants(1, 2, 5 + 1, cp['uncertainty'])
+    scales = sample_plants(1, 2, 5 + 1, Box.from_params(cp))
     scores, _, _ = evaluate(pp, cp, gain_row(cp)[None], scales)
     assert scores.score[0] == pytest.approx(printed, rel=1e-9)
     assert (out / 'tradeoff.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

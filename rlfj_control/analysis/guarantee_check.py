@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rlfj_control.core import guarantee as g
+from rlfj_control.core.bounds import Box
 from rlfj_control.core.law import BaselineLaw, ModelDerivativeLaw, make_law
 from rlfj_control.core.model import model_from_params
 from rlfj_control.nodes.wire import CONTROLLER_STATE
@@ -105,16 +106,19 @@ def _first_exit(t: np.ndarray, inside: np.ndarray) -> float:
     return float(t[out[0]]) if out.size else math.nan
 
 
-def _plant_in_box(true, nominal, u: float) -> str:
-    """'yes', or 'no: ...' naming each parameter of the true plant outside nominal*[1-u, 1+u]."""
+def _plant_in_box(true, nominal, box: Box) -> str:
+    """'yes', or 'no: ...' naming each parameter of the true plant outside the controller's box
+    nominal * [1 - u_k, 1 + u_k] (u_k = 0 for a parameter it takes as known)."""
     bad = []
-    pairs = [('link mass', true.links.mass, nominal.links.mass),
-             ('link length', true.links.length, nominal.links.length)]
+    pairs = [('link_mass_kg', true.links.mass, nominal.links.mass),
+             ('link_length_m', true.links.length, nominal.links.length)]
     for i, (a, b) in enumerate(((true.act1, nominal.act1), (true.act2, nominal.act2)), 1):
-        pairs += [(f'J{i}', a.J, b.J), (f'B{i}', a.B, b.B), (f'K{i}', a.K, b.K)]
+        pairs += [(f'J{i}_kgm2', a.J, b.J), (f'B{i}_Nms_per_rad', a.B, b.B),
+                  (f'K{i}_Nm_per_rad', a.K, b.K)]
         if not np.allclose(a.gamma, b.gamma):
             bad.append(f'gear ratio {i} differs (taken as known)')
     for name, x, x0 in pairs:
+        u = box.rel(name)
         if np.any(x < x0 * (1 - u) * (1 - 1e-12)) or np.any(x > x0 * (1 + u) * (1 + 1e-12)):
             bad.append(name)
     if true.links.gravity != nominal.links.gravity:
@@ -261,7 +265,7 @@ def _assumption(rec: Recording, params: Params, law):
             key, f"{key} >= ||w_{key[4:]}||")
         out[label] = {'all': _fraction(h), 'before_fault': _fraction(h[before]),
                       'after_fault': _fraction(h[after])}
-    return out, _plant_in_box(true, model_from_params(cp), cp['uncertainty'])
+    return out, _plant_in_box(true, model_from_params(cp), Box.from_params(cp))
 
 
 def write_guarantee(report: GuaranteeReport, png: str | Path, title: str = '') -> tuple[Path, Path]:

@@ -1,8 +1,9 @@
 """Parameter bounds and the bounding functions rho_L, rho_eta_i, rho_pi_i (3.18), Section III-D.
 
-The controller knows the nominal model and a relative bound ``u`` on the uncertain parameters
-(link mass and length, J_i, B_i, K_i; the gear ratios and gravity are taken as known): every true
-value lies in nominal * [1 - u, 1 + u] (the paper's Section V uses u = 0.5). From that box the
+The controller knows the nominal model and a relative bound u_k on each model parameter that
+may be uncertain (:class:`Box`: link mass and length, J_i, B_i, K_i, each u or 0; the gear ratios
+and gravity are taken as known): every true value lies in nominal * [1 - u_k, 1 + u_k] (the
+paper's Section V uses u = 0.5 on "the model parameters"). From that box the
 constants of (2.5), (2.7), (2.9)-(2.11) follow, and each rho is built as Section III-D outlines:
 the triangle inequality over the terms of w_L (3.4), w_eta_i (3.10) and w_pi_i (3.14), each term
 bounded by the box and the measured q, dq, q_mi, dq_mi; the link acceleration inside w_pi_i is
@@ -21,6 +22,59 @@ import numpy as np
 
 from .model import RLFJModel
 from .norms import Norm
+from .params import UNCERTAIN
+
+
+@dataclass(frozen=True)
+class Box:
+    """The uncertainty box: parameter k of :data:`~.params.UNCERTAIN` lies in
+    nominal_k * [1 - u_k, 1 + u_k]; u_k = 0 for a parameter taken as known.
+
+    Every bound of this module is monotone in each parameter, so it is attained at the box's
+    lower or upper corner in that parameter.
+    """
+
+    u: tuple              # u_k per name of UNCERTAIN, in that order
+
+    @classmethod
+    def of(cls, uncertainty: float, uncertain=UNCERTAIN) -> 'Box':
+        """``uncertainty`` on the parameters named in ``uncertain``, 0 on the others."""
+        unknown = [name for name in uncertain if name not in UNCERTAIN]
+        if unknown:
+            raise ValueError(f'uncertainty box: unknown parameter(s) {", ".join(unknown)}; '
+                             f'each must be one of {", ".join(UNCERTAIN)}')
+        return cls(tuple(float(uncertainty) if name in uncertain else 0.0 for name in UNCERTAIN))
+
+    @classmethod
+    def from_params(cls, p) -> 'Box':
+        """The box of a controller parameter set: ``uncertainty`` on ``uncertain_parameters``."""
+        return cls.of(p['uncertainty'], p['uncertain_parameters'])
+
+    def rel(self, name: str) -> float:
+        """u_k of the parameter ``name`` (a name of UNCERTAIN)."""
+        return self.u[UNCERTAIN.index(name)]
+
+    @property
+    def mass(self) -> float:
+        return self.rel('link_mass_kg')
+
+    @property
+    def length(self) -> float:
+        return self.rel('link_length_m')
+
+    def J(self, i: int) -> float:
+        """u of J of actuator i + 1 (i = 0, 1)."""
+        return self.u[2 + i]
+
+    def B(self, i: int) -> float:
+        return self.u[4 + i]
+
+    def K(self, i: int) -> float:
+        return self.u[6 + i]
+
+    def uncertain(self) -> tuple:
+        """The names with u_k > 0."""
+        return tuple(name for name, u in zip(UNCERTAIN, self.u) if u > 0.0)
 
 
 @dataclass(frozen=True)
@@ -110,38 +164,35 @@ class ModelBounds:
         return self.g_U * abs(trig)
 
 
-def model_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
+def model_bounds(nominal: RLFJModel, box: Box, T_L_bound: float,
                  T_m_bound: float) -> ModelBounds:
-    """Bounds of the box nominal * [1 - u, 1 + u] on link mass and length, J_i, B_i, K_i."""
-    lo, hi = 1.0 - uncertainty, 1.0 + uncertainty
+    """Bounds over the box (link mass and length, J_i, B_i, K_i, each nominal * [1 - u_k, 1 + u_k])."""
     links = nominal.links
     acts = (nominal.act1, nominal.act2)
-    if not hasattr(links, 'convention') or type(links).__name__ != 'SingleLink':
-        # other arms (TwoLink): extremes of M over theta-box corners and q (inertia_extremes);
-        # |G_j(q)| bounded by its upper-corner coefficients with |trig| <= 1 ('const')
-        m_L, m_U = inertia_extremes(links, uncertainty)
-        th_hi = theta_range(links, uncertainty)[1]
-        g_U = np.abs(links.with_params(links.mass * hi, links.length * hi).gravity_b(
+    m_L, m_U = inertia_extremes(links, box)
+    if type(links).__name__ == 'SingleLink':
+        # |G| = m g L |trig q|, increasing in m and L: the upper corner
+        g_U = links.mass * links.gravity * links.length * ((1 + box.mass) * (1 + box.length))
+        convention = links.convention
+    else:
+        # other arms (TwoLink): |G_j(q)| bounded by the sum of the upper-corner coefficients,
+        # with |trig| <= 1 ('const')
+        g_U = np.abs(links.with_params(links.mass * (1 + box.mass),
+                                       links.length * (1 + box.length)).gravity_b(
             np.zeros((1, links.n)) + (math.pi / 2 if links.convention == 'sin' else 0.0)))[0]
-        g_U = np.full(links.n, float(np.sum(np.abs(g_U)))) if th_hi.size else g_U
-        return ModelBounds(m_U=m_U, m_L=m_L, j_U=tuple(a.J * hi for a in acts),
-                           j_L=tuple(a.J * lo for a in acts),
-                           kbar_U=tuple(a.K_bar * hi for a in acts),
-                           kbar_L=tuple(a.K_bar * lo for a in acts),
-                           b_U=tuple(a.B * hi for a in acts), gamma=tuple(a.gamma for a in acts),
-                           g_U=g_U, convention='const', T_L_bound=T_L_bound, T_m_bound=T_m_bound)
-    m_L, m_U = inertia_extremes(links, uncertainty)
+        g_U = np.full(links.n, float(np.sum(g_U)))
+        convention = 'const'
     return ModelBounds(
         m_U=m_U,
         m_L=m_L,
-        j_U=tuple(a.J * hi for a in acts),
-        j_L=tuple(a.J * lo for a in acts),
-        kbar_U=tuple(a.K_bar * hi for a in acts),
-        kbar_L=tuple(a.K_bar * lo for a in acts),
-        b_U=tuple(a.B * hi for a in acts),
+        j_U=tuple(a.J * (1 + box.J(i)) for i, a in enumerate(acts)),
+        j_L=tuple(a.J * (1 - box.J(i)) for i, a in enumerate(acts)),
+        kbar_U=tuple(a.K_bar * (1 + box.K(i)) for i, a in enumerate(acts)),
+        kbar_L=tuple(a.K_bar * (1 - box.K(i)) for i, a in enumerate(acts)),
+        b_U=tuple(a.B * (1 + box.B(i)) for i, a in enumerate(acts)),
         gamma=tuple(a.gamma for a in acts),
-        g_U=links.mass * links.gravity * links.length * hi ** 2,
-        convention=links.convention,
+        g_U=g_U,
+        convention=convention,
         T_L_bound=T_L_bound,
         T_m_bound=T_m_bound,
     )
@@ -195,7 +246,7 @@ class ResidualBounds:
 
     delta_theta: np.ndarray     # (p,)
     rel_K: float                # |K_bar_i - K_bar_hat_i| <= rel_K K_bar_hat_i, same for K_bar_T
-    dKbar: tuple                # per actuator: rel_K * K_bar_hat_i, per joint
+    dKbar: tuple                # per actuator: u_Ki * K_bar_hat_i, per joint
     dJ: tuple                   # per actuator: |J_i - J_hat_i| bound, per joint
     dB: tuple                   # per actuator: |B_i - B_hat_i| bound, per joint
     J_U: tuple                  # per actuator: upper bound of J_i, per joint
@@ -204,39 +255,42 @@ class ResidualBounds:
     T_m_bound: float
 
 
-def theta_range(links, uncertainty: float):
-    """(lower, upper) base parameters over the box nominal * [1 - u, 1 + u] of mass, length."""
-    lo = links.with_params(links.mass * (1 - uncertainty), links.length * (1 - uncertainty))
-    hi = links.with_params(links.mass * (1 + uncertainty), links.length * (1 + uncertainty))
+def theta_range(links, box: Box):
+    """(lower, upper) base parameters over the box of mass and length (each theta_k is a
+    product of them with positive powers: the lower and upper corners)."""
+    lo = links.with_params(links.mass * (1 - box.mass), links.length * (1 - box.length))
+    hi = links.with_params(links.mass * (1 + box.mass), links.length * (1 + box.length))
     return lo.theta(), hi.theta()
 
 
-def inertia_extremes(links, uncertainty: float, samples: int = 73) -> tuple[float, float]:
+def inertia_extremes(links, box: Box, samples: int = 73) -> tuple[float, float]:
     """(min lambda_min, max lambda_max) of M(q) over the box (2.5).
 
     Single links (any n): M = diag(m_j L_j^2) does not depend on q, its eigenvalues are the
     m_j L_j^2, each increasing in m_j and L_j; so over the box the extremes are exact in closed
-    form, min_j m_j L_j^2 (1 - u)^3 and max_j m_j L_j^2 (1 + u)^3 (the corners all low / all
-    high). These are the values the grid below attains at those corners (it contains them), to
-    rounding, without its 3^(2 n) parameter points (4.8e6 for n = 7).
+    form, min_j m_j L_j^2 (1 - u_m)(1 - u_L)^2 and max_j m_j L_j^2 (1 + u_m)(1 + u_L)^2 (the
+    corners all low / all high). These are the values the grid below attains at those corners
+    (it contains them), to rounding, without its 3^(2 n) parameter points (4.8e6 for n = 7).
 
-    Other arms: evaluated over the physical parameter box (every mass and length at 1 - u, 1,
-    1 + u: the corners and mid-points) and the relative angle q_2 on a grid of ``samples``
-    points. (Over the theta box, treating the base parameters as independent, lambda_min would
-    be attained at corners but is negative for the 2-link arm at +/-50 %: the theta box holds
-    non-physical combinations.)
+    Other arms: evaluated over the physical parameter box (every mass at 1 - u_m, 1, 1 + u_m
+    and every length at 1 - u_L, 1, 1 + u_L: the corners and mid-points) and the relative angle
+    q_2 on a grid of ``samples`` points. (Over the theta box, treating the base parameters as
+    independent, lambda_min would be attained at corners but is negative for the 2-link arm at
+    +/-50 %: the theta box holds non-physical combinations.)
     """
+    u_m, u_l = box.mass, box.length
     if type(links).__name__ == 'SingleLink':
         inertia = links.mass * links.length ** 2
-        return (float(np.min(inertia)) * (1.0 - uncertainty) ** 3,
-                float(np.max(inertia)) * (1.0 + uncertainty) ** 3)
+        return (float(np.min(inertia)) * ((1.0 - u_m) * (1.0 - u_l) ** 2),
+                float(np.max(inertia)) * ((1.0 + u_m) * (1.0 + u_l) ** 2))
     n = links.n
     q = np.zeros((samples, n))
     if n > 1:
         q[:, 1] = np.linspace(-math.pi, math.pi, samples)
-    levels = (1.0 - uncertainty, 1.0, 1.0 + uncertainty)
+    levels_m = sorted({1.0 - u_m, 1.0, 1.0 + u_m})
+    levels_l = sorted({1.0 - u_l, 1.0, 1.0 + u_l})
     lam_min, lam_max = math.inf, 0.0
-    for f in itertools.product(levels, repeat=2 * n):
+    for f in itertools.product(*([levels_m] * n + [levels_l] * n)):
         arm = links.with_params(links.mass * np.array(f[:n]), links.length * np.array(f[n:]))
         ev = np.linalg.eigvalsh(arm.inertia_b(q))
         lam_min, lam_max = min(lam_min, float(ev.min())), max(lam_max, float(ev.max()))
@@ -260,22 +314,22 @@ def _inertia_from_theta(links, theta: np.ndarray, q: np.ndarray) -> np.ndarray:
     return M
 
 
-def residual_bounds(nominal: RLFJModel, uncertainty: float, T_L_bound: float,
+def residual_bounds(nominal: RLFJModel, box: Box, T_L_bound: float,
                     T_m_bound: float) -> ResidualBounds:
-    """Residual bounds over the box nominal * [1 - u, 1 + u] (link mass and length, J_i, B_i,
-    K_i; gear ratios and gravity known)."""
+    """Residual bounds over the box (link mass and length, J_i, B_i, K_i; gear ratios and
+    gravity known). |K_bar_T - K_bar_hat_T| <= max_i u_Ki K_bar_hat_T gives rel_K."""
     links = nominal.links
-    lo, hi = theta_range(links, uncertainty)
+    lo, hi = theta_range(links, box)
     th = links.theta()
     acts = (nominal.act1, nominal.act2)
-    m_L, _ = inertia_extremes(links, uncertainty)
+    m_L, _ = inertia_extremes(links, box)
     return ResidualBounds(
         delta_theta=np.maximum(hi - th, th - lo),
-        rel_K=uncertainty,
-        dKbar=tuple(uncertainty * a.K_bar for a in acts),
-        dJ=tuple(uncertainty * a.J for a in acts),
-        dB=tuple(uncertainty * a.B for a in acts),
-        J_U=tuple((1 + uncertainty) * a.J for a in acts),
+        rel_K=max(box.K(0), box.K(1)),
+        dKbar=tuple(box.K(i) * a.K_bar for i, a in enumerate(acts)),
+        dJ=tuple(box.J(i) * a.J for i, a in enumerate(acts)),
+        dB=tuple(box.B(i) * a.B for i, a in enumerate(acts)),
+        J_U=tuple((1 + box.J(i)) * a.J for i, a in enumerate(acts)),
         m_L=m_L,
         T_L_bound=T_L_bound,
         T_m_bound=T_m_bound,

@@ -101,7 +101,7 @@ def trajectory_from_params(p: Mapping) -> Sinusoid:
 
 def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
     """Bounds of the uncertainty box around ``nominal`` (2.5)-(2.11) from the parameters."""
-    return bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+    return bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
 
 
 def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
@@ -452,7 +452,7 @@ class ModelDerivativeLaw(_CommandLimit):
     def _from_params(cls, p: Mapping, gains: Gains | None) -> 'ModelDerivativeLaw':
         nominal = model_from_params(p)
         bounds = bounds_from_params(nominal, p)
-        rbounds = bnd.residual_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'],
+        rbounds = bnd.residual_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'],
                                       p['T_m_bound_Nm'])
         gains = gains or gains_from_params(p)
         traj = trajectory_from_params(p)

@@ -44,7 +44,8 @@ class ParamSpec:
         if self.maximum is not None:
             parts.append(f'<= {self.maximum:g}')
         if self.choices:
-            parts.append('one of ' + ', '.join(self.choices))
+            parts.append(('each ' if self.kind.endswith('array') else '')
+                         + 'one of ' + ', '.join(self.choices))
         if self.length == 'joints':
             parts.append('one entry per joint')
         elif self.length == 'actuators':
@@ -112,6 +113,9 @@ def check_value(spec: ParamSpec, value: Any, n_joints: int | None = None) -> Any
             if not isinstance(x, str) or not x:
                 raise ParameterError(
                     f"parameter '{spec.name}'[{i}]: expected a non-empty string, got {x!r}")
+            if spec.choices and x not in spec.choices:
+                raise ParameterError(
+                    f"parameter '{spec.name}'[{i}] = {x!r} breaks the rule: {spec.rule()}")
         if len(set(values)) != len(values):
             raise ParameterError(f"parameter '{spec.name}': entries must be unique, got {values}")
         return values
@@ -154,6 +158,11 @@ def _per_actuator(name: str, default: float, unit: str, description: str,
 
 
 PI_2 = math.pi / 2
+
+#: The model parameters that may be uncertain (Section V: "the model parameters", +/-50 %): link
+#: mass and length, J_i, B_i, K_i. Gear ratios and gravity are taken as known.
+UNCERTAIN = ('link_mass_kg', 'link_length_m', 'J1_kgm2', 'J2_kgm2', 'B1_Nms_per_rad',
+             'B2_Nms_per_rad', 'K1_Nm_per_rad', 'K2_Nm_per_rad')
 
 # --- The RLFJ model (2.1)-(2.3): the plant's truth and the controller's nominal model. ---
 MODEL_PARAMS: tuple[ParamSpec, ...] = (
@@ -302,9 +311,14 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
     ParamSpec('sigma', 'double', 1e-6, 'norm^2', 'sigma of the smooth norms (3.45).',
               minimum=0.0, min_exclusive=True),
     ParamSpec('uncertainty', 'double', 0.5, '-',
-              'Relative bound on every uncertain parameter (link mass and length, J_i, B_i, '
-              'K_i): the true value lies in nominal * [1 - u, 1 + u] (Section V: 0.5).',
+              'Relative bound u on every parameter of uncertain_parameters: the true value lies '
+              'in nominal * [1 - u, 1 + u] (Section V: 0.5).',
               minimum=0.0, maximum=0.95),
+    ParamSpec('uncertain_parameters', 'string_array', list(UNCERTAIN), '-',
+              'The model parameters the controller does not know exactly (each within '
+              '+/- uncertainty); the others, and always the gear ratios and gravity, are taken '
+              'as exact. The paper does not say which: default all eight.',
+              choices=UNCERTAIN),
     ParamSpec('T_L_bound_Nm', 'double', 0.1, 'N m', 'Bound on |T_L| per joint, used in rho_L.',
               minimum=0.0),
     ParamSpec('T_m_bound_Nm', 'double', 0.1, 'N m', 'Bound on |T_mi| per joint, used in rho_pi_i.',

@@ -73,7 +73,7 @@ def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
     worst corner of the box, for the law ``p`` selects ('robust' only)."""
     law = make_law(dict(p, startup_s=0.0))
     nominal = model_from_params(p)
-    b = bnd.model_bounds(nominal, p['uncertainty'], p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+    b = bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
     g2, kTL = b.gamma_2, b.kbar_TL
     rho_L = 0.0
     rho_e = np.zeros(2)

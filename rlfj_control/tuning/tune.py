@@ -45,6 +45,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import yaml
 
+from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params, read_params_file
 from rlfj_control.core.params import ParameterError
 from rlfj_sim.batch import (GAIN_COLUMNS, figures_of_trace, gain_row, row_params, sample_plants,
@@ -129,7 +130,7 @@ def tune(pp: Mapping, cp: Mapping, candidates: int, rounds: int, plants: int, se
         raise ValueError(f"tune works on law 'robust', the params file has {cp['law']!r}")
     from tqdm import tqdm
     rng = np.random.default_rng(seed)
-    scales = sample_plants(len(pp['joints']), plants, seed + 1, cp['uncertainty'])
+    scales = sample_plants(len(pp['joints']), plants, seed + 1, Box.from_params(cp))
     samples = int(round(pp['duration_s'] / pp['dt_s'])) + 1
     bar = tqdm(total=rounds * 2 * (samples // 100), unit='100 samples', mininterval=2.0,
                disable=not show_progress,
