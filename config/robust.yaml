@@ -5,9 +5,13 @@
 # k_bar_TL = (5 x 1.6875 + 2 x 1) / 10 = 1.04 rad per rad/s (tuned.yaml: 28.6; the torque's
 # sensitivity to the model's link acceleration (3.42) drops from -2625 to -203 N m per
 # rad/s^2), inner gains 30 / 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 300 /s,
-# the stiffness that carries a failed actuator's share). docs/design.md section 4.
+# the stiffness that carries a failed actuator's share), and a start-up plan of 1.3 s whose snap
+# profile an LP chose over the box (startup_shape snap, the default startup_snap of
+# rlfj_control.tuning.startup_plan): 225 of check_issue3's 276 plants pass, against 197 with the
+# psi start-up of 1 s; nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01
+# rad after 1 s) instead of tuned.yaml's 1.1e-4. docs/design.md section 4.
 # Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
-# length, J_i, B_i, K_i). Figures: python -m rlfj_sim.check_issue3 --config config/robust.yaml
+# length, J_i, B_i, K_i). Figures: python -m rlfj_sim.check_issue3 --robust-config config/robust.yaml
 /**:
   ros__parameters:
     # The model (2.1)-(2.3) with the values of (5.1): the plant's truth and the controller's
@@ -45,7 +49,8 @@ controller:
   ros__parameters:
     law: robust
     derivative_mode: corrected     # (3.42) + the measured acceleration residual, fed forward
-    startup_s: 1.0                 # start-up reference: windup built up over the first second
+    startup_s: 1.3                 # start-up reference: windup built up over 1.3 s (|e_s| <= 0.01 rad after 1 s)
+    startup_shape: snap            # its a0 part from the LP-designed snap profile (startup_snap default)
     rate_hz: 1000.0
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     alpha_per_s: 25.0              # link stiffness after a failure: 1/2 K_bar_1 S_L alpha

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import bounds as bnd
 from .model import model_from_params
+from .startup import SnapPlan
 from .trajectory import Sinusoid
 
 
@@ -364,6 +365,9 @@ class ModelDerivativeLaw(_CommandLimit):
       t0 + T, after which q_d' = q_d (5.2) exactly. The link sags while the windup builds up
       over T; the torque stays within the limit. A rebuild of the law (a parameter change)
       starts a new blend from the state of that moment: a bumpless transfer.
+      ``startup_shape='snap'`` replaces the a0 part of p psi by a0 T^2 E(tau / T), the plan
+      of :mod:`.startup` whose snap profile an LP chose over the uncertainty box (the fewest
+      plants whose rotor torque along the plan exceeds the limit, docs/design.md section 4).
       ``LawOutput.e_L`` is always q_d - q against the paper's q_d.
     * ``derivative_mode='corrected'`` adds the measured link-acceleration residual d (backward
       difference of dq minus the mean model acceleration (3.42) of the two samples) to ddq_hat,
@@ -437,6 +441,7 @@ class ModelDerivativeLaw(_CommandLimit):
         self._xI = None         # (x_I, t_k, e_L(t_k)): int e_L dt since the end of the start-up
         self._t0 = None
         self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
+        self.plan = None        # startup_shape 'snap': the SnapPlan of the a0 part of e_s
 
     @classmethod
     def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'ModelDerivativeLaw':
@@ -444,6 +449,7 @@ class ModelDerivativeLaw(_CommandLimit):
         the gains and epsilons of ``p``."""
         law = cls._from_params(p, gains)
         law.corrected = p['derivative_mode'] == 'corrected'
+        law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
         law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
         return law
@@ -563,7 +569,8 @@ class ModelDerivativeLaw(_CommandLimit):
         if np.all(tau >= T):
             return q_d, dq_d, ddq_d
         e0, de0, a0, j0 = self._start
-        c2 = a0 + 10.0 * e0 / T ** 2                # psi(0) = 1, psi'(0) = 0, psi''(0) = -10
+        plan = self.plan                            # 'snap': the a0 part is a0 T^2 E(tau / T)
+        c2 = (a0 if plan is None else 0.0) + 10.0 * e0 / T ** 2   # psi''(0) = -10
         c3 = j0 + 30.0 * de0 / T ** 2               # third derivative of psi at 0: 0
         p0 = e0 + tau * (de0 + tau * (0.5 * c2 + tau * c3 / 6.0))
         p1 = de0 + tau * (c2 + 0.5 * c3 * tau)
@@ -571,8 +578,15 @@ class ModelDerivativeLaw(_CommandLimit):
         f0, f1, f2 = _cutoff(tau / T)
         f1 = f1 / T
         f2 = f2 / (T * T)
-        return (q_d - p0 * f0, dq_d - (p1 * f0 + p0 * f1),
-                ddq_d - (p2 * f0 + 2.0 * p1 * f1 + p0 * f2))
+        e_s = p0 * f0
+        de_s = p1 * f0 + p0 * f1
+        dde_s = p2 * f0 + 2.0 * p1 * f1 + p0 * f2
+        if plan is not None:
+            E, E1, E2 = plan(tau / T)
+            e_s = e_s + a0 * (T * T) * E
+            de_s = de_s + a0 * T * E1
+            dde_s = dde_s + a0 * E2
+        return q_d - e_s, dq_d - de_s, ddq_d - dde_s
 
     # --- one sample ----------------------------------------------------------------------------
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 
 class ParameterError(ValueError):
@@ -35,6 +35,10 @@ class ParamSpec:
     min_exclusive: bool = False
     choices: tuple[str, ...] = field(default=())
     length: str | int | None = None
+    # a rule of the whole value beyond the above: its text, and a function that raises
+    # ParameterError (naming the parameter and the rule) for a value that breaks it
+    extra_rule: str = ''
+    check: Callable[[Any], None] | None = field(default=None, compare=False)
 
     def rule(self) -> str:
         """Human-readable rule, as quoted in errors and docs."""
@@ -54,6 +58,8 @@ class ParamSpec:
             parts.append(f'{self.length} entries')
         if self.kind.endswith('array') and self.length is None:
             parts.append('non-empty')
+        if self.extra_rule:
+            parts.append(self.extra_rule)
         return ', '.join(parts) if parts else 'any'
 
 
@@ -108,7 +114,10 @@ def check_value(spec: ParamSpec, value: Any, n_joints: int | None = None) -> Any
         if not values:
             raise ParameterError(f"parameter '{spec.name}' is empty, the rule is: {spec.rule()}")
         if kind == 'double_array':
-            return [_check_number(spec, x, f'[{i}]') for i, x in enumerate(values)]
+            out = [_check_number(spec, x, f'[{i}]') for i, x in enumerate(values)]
+            if spec.check is not None:
+                spec.check(out)
+            return out
         for i, x in enumerate(values):
             if not isinstance(x, str) or not x:
                 raise ParameterError(
@@ -158,6 +167,22 @@ def _per_actuator(name: str, default: float, unit: str, description: str,
 
 
 PI_2 = math.pi / 2
+
+
+def _snap_ends_at_rest(values) -> None:
+    """Rule of startup_snap: a plan that ends at rest (raises ParameterError otherwise)."""
+    from .startup import SnapPlan
+    SnapPlan(values)
+
+
+#: The default snap profile of startup_shape 'snap' (rlfj_control.tuning.startup_plan on
+#: config/robust.yaml: Section V box, startup_s 1.3 s, 40 knots).
+STARTUP_SNAP = (
+    -68.8986, -67.4843, -64.5733, -61.1632, -55.7677, -49.6624, -42.8605, -34.2159, 38.5353,
+    72.292, 74.5564, 76.0335, 76.6454, 76.1204, 74.9426, 72.4742, 68.7034, 64.6058, 59.6906,
+    -8.36019, -49.234, -53.1366, -56.1089, -58.2018, -59.5087, -60.0742, -59.9146, -58.6517,
+    -17.5343, 16.4381, 16.4138, 16.5816, 16.9942, 17.6341, 18.4589, 19.3269, 19.8354,
+    5.48783, -10.8687, 0.0)
 
 #: The model parameters that may be uncertain (Section V: "the model parameters", +/-50 %): link
 #: mass and length, J_i, B_i, K_i. Gear ratios and gravity are taken as known.
@@ -257,6 +282,17 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               "'model' with the model acceleration corrected by the measured residual (backward "
               "difference of the sampled link velocity).",
               choices=('zero', 'model', 'corrected')),
+    ParamSpec('startup_shape', 'string', 'psi', '-',
+              "'model' mode: shape of the start-up reference e_s. 'psi': a cubic matched to "
+              "the start times the cutoff psi (docs/design.md); 'snap': the a0 (initial error "
+              "acceleration) part from the snap profile startup_snap (core/startup.py).",
+              choices=('psi', 'snap')),
+    ParamSpec('startup_snap', 'double_array', list(STARTUP_SNAP), '-',
+              "startup_shape 'snap': the snap profile E'''' of the plan per unit a0, at equally "
+              'spaced knots of the normalised start-up time [0, 1]. Default: designed by LP '
+              'over the Section V box at startup_s 1.3 s (python -m '
+              'rlfj_control.tuning.startup_plan).',
+              extra_rule='the plan ends at rest (core/startup.py)', check=_snap_ends_at_rest),
     ParamSpec('startup_s', 'double', 0.0, 's',
               "'model' mode: start-up time T: the law tracks q_d - e_s(t), e_s matching the "
               "measured error, its rate and the model error acceleration at the first sample and "

@@ -1,0 +1,104 @@
+"""The snap-profile start-up plan of ModelDerivativeLaw (``startup_shape: snap``).
+
+The law tracks q_d' = q_d - e_s over the start-up (docs/design.md section 4). Of e_s, the part
+that carries the initial error acceleration a0 (the link falling under gravity from zero windup)
+is, in normalised time s = tau / T (T = ``startup_s``),
+
+    e_s,a(tau) = a0 T^2 E(s),   E(s) = s^2 / 2 + (four-fold integral of S from 0),
+
+with the snap profile S = E'''' piecewise linear through the values ``snap`` at equally spaced
+knots on [0, 1]. So E(0) = E'(0) = E'''(0) = 0, E''(0) = 1 (e_s matches the measured error
+acceleration at the start, whatever S), and the plan ends at rest when E, E', E'', E''' and S
+vanish at s = 1; the torque, which sees the fourth derivative of the reference, is then
+continuous. The values come from an LP over the plants of the uncertainty box
+(``python -m rlfj_control.tuning.startup_plan``): the fewest plants whose rotor torque along the
+plan exceeds the limit. A cutoff shape (the default 'psi') fixes S up to a0; this leaves it free.
+
+The end conditions are linear in the knot values. Values rounded for a YAML file miss them by
+the rounding, so the plan projects the given values onto them (the least change in the
+Euclidean norm); a profile that needs more than a rounding's change is refused.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import ParameterError
+
+#: The largest projection allowed, relative to max |snap| (rounding to 6 digits moves ~1e-6).
+END_TOLERANCE = 1e-3
+
+
+def knot_values(snap: np.ndarray, ds: float) -> np.ndarray:
+    """(P, V, A, J) of E at every knot (rows), integrating the piecewise-linear snap exactly."""
+    n = snap.size
+    out = np.zeros((n, 4))
+    out[0] = (0.0, 0.0, 1.0, 0.0)
+    for k in range(n - 1):
+        P, V, A, J = out[k]
+        a, b = snap[k], (snap[k + 1] - snap[k]) / ds
+        x = ds
+        out[k + 1] = (P + V * x + A * x * x / 2 + J * x ** 3 / 6 + a * x ** 4 / 24
+                      + b * x ** 5 / 120,
+                      V + A * x + J * x * x / 2 + a * x ** 3 / 6 + b * x ** 4 / 24,
+                      A + J * x + a * x * x / 2 + b * x ** 3 / 6,
+                      J + a * x + b * x * x / 2)
+    return out
+
+
+class SnapPlan:
+    """E(s), E'(s), E''(s) of the module docstring for a snap profile at equally spaced knots.
+
+    ``snap`` (N >= 3 values, knots s_k = k / (N - 1)) is projected onto the end conditions
+    E(1) = E'(1) = E''(1) = E'''(1) = S(1) = 0; :class:`ParameterError` if that moves it by more
+    than END_TOLERANCE of its largest value (it then does not describe a plan that ends at rest).
+    """
+
+    def __init__(self, snap) -> None:
+        c = np.asarray(snap, float)
+        if c.ndim != 1 or c.size < 3 or not np.all(np.isfinite(c)):
+            raise ParameterError("parameter 'startup_snap' breaks the rule: at least 3 finite "
+                                 f'values, got {list(np.atleast_1d(c))}')
+        ds = 1.0 / (c.size - 1)
+        # the end values are affine in c: end(c) = end(0) + M c
+        base = knot_values(np.zeros_like(c), ds)[-1]
+        M = np.stack([knot_values(e, ds)[-1] - base for e in np.eye(c.size)], axis=1)
+        M = np.vstack([M, np.eye(c.size)[-1]])                            # S(1) = 0
+        end = np.concatenate([base, [0.0]]) + M @ c
+        fix = np.linalg.lstsq(M, -end, rcond=None)[0]
+        scale = max(float(np.max(np.abs(c))), 1.0)
+        if float(np.max(np.abs(fix))) > END_TOLERANCE * scale:
+            raise ParameterError(
+                "parameter 'startup_snap' breaks the rule: the plan must end at rest (E, E', "
+                "E'', E''' and the snap zero at s = 1, to a rounding); it misses by "
+                + ', '.join(f'{v:.3g}' for v in end))
+        self.snap = c + fix
+        self.ds = ds
+        self._knots = knot_values(self.snap, ds)                          # (N, 4)
+
+    def __call__(self, s):
+        """(E, E', E'') at normalised times s (array or float): the polynomial of the first
+        interval continues for s < 0 (as the cutoff psi does, for the derivative stencils
+        before the start), and all three are 0 for s >= 1."""
+        E, E1, E2, _, _ = derivatives(self.snap, self._knots, s)
+        done = np.asarray(s) >= 1.0
+        return (np.where(done, 0.0, E), np.where(done, 0.0, E1), np.where(done, 0.0, E2))
+
+
+def derivatives(snap: np.ndarray, knots: np.ndarray, s):
+    """E and its first four derivatives at s, for the knot values ``knots`` of
+    :func:`knot_values` (no end conditions imposed: also for the basis of the design LP)."""
+    s = np.asarray(s, float)
+    n = snap.size
+    ds = 1.0 / (n - 1)
+    k = np.clip(np.floor(s / ds).astype(int), 0, n - 2)
+    x = s - k * ds
+    P, V, A, J = (knots[k, i] for i in range(4))
+    a = snap[k]
+    b = (snap[k + 1] - a) / ds
+    x2 = x * x
+    x3 = x2 * x
+    return (P + V * x + A * x2 / 2 + J * x3 / 6 + a * x2 * x2 / 24 + b * x2 * x3 / 120,
+            V + A * x + J * x2 / 2 + a * x3 / 6 + b * x2 * x2 / 24,
+            A + J * x + a * x2 / 2 + b * x3 / 6,
+            J + a * x + b * x2 / 2,
+            a + b * x)

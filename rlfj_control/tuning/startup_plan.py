@@ -1,0 +1,277 @@
+"""Design the snap-profile start-up plan (``startup_shape: snap``) by LP over the uncertainty box.
+
+    python -m rlfj_control.tuning.startup_plan [--config config/robust.yaml] [--knots 40]
+           [--limit-Nm 44] [--late-limit-Nm 30] [--tail-rad 0.01] [--plants 100] [--seed 101]
+
+What the plan must do (rlfj_control.core.startup): the plant starts at zero windup, falling; the
+law tracks q_d' = q_d - e_s, and along q_d' the rotor torques are fixed by the plant (inverse
+dynamics of (2.1)-(2.3), both windups equal, z_i = 1/2 u_L as the cascade commands). A plan
+whose torques stay within the limit on a plant is one the controller can follow there; one that
+needs more saturates, and the cascade diverges (docs/design.md section 4). The snap profile is
+shared by every plant (the controller does not know which it drives) and scaled by the measured
+initial error acceleration a0.
+
+Design plants: the corners of the config's box and ``--plants`` draws inside it (seed
+``--seed``, not check_issue3's seed 3, whose plants and corners judge the result). Sequential
+LP (the rotor torque is linear in the snap values but for sin q, linearised at each step, with
+a trust region): minimise, summed over the plants, the excess of each plant's peak torque over
+``--limit-Nm`` plus 5 x its excess over ``--late-limit-Nm`` after 0.97 s (the acceptance
+allows the limit only before 1 s), subject to the plan ending at rest at T = ``startup_s`` and
+|e_s| <= ``--tail-rad`` on [1 s, T] for every a0 of the box (the error acceptance starts at 1 s).
+An L1 excess leaves the plants it cannot serve alone and keeps the others within the limits.
+
+Prints the figures before and after, and the ``startup_snap`` line for the params file. Single
+links with one joint only (the inverse dynamics used here); takes about a minute.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rlfj_control.core.bounds import Box
+from rlfj_control.core.law import _cutoff
+from rlfj_control.core.startup import derivatives, knot_values
+
+LATE_S = 0.97           # the torque after this is held to --late-limit-Nm
+LATE_WEIGHT = 5.0
+GRID = 401              # time points of the inverse dynamics on [0, T]
+
+
+def design_plants(pp: dict, box: Box, count: int, seed: int) -> list[dict]:
+    """The box's corners and ``count`` plants drawn in it, as plant parameter sets."""
+    from rlfj_sim.check_issue3 import corner_plants, random_plants
+    return [p for _, p, _ in corner_plants(pp, box) + random_plants(pp, count, seed, box)]
+
+
+def times_psi(m: int, t: np.ndarray, T: float) -> list:
+    """tau^m / m! psi(tau / T) and its first four derivatives on the grid t (the third and
+    fourth by differences of the second)."""
+    f = [np.asarray(v) / T ** k for k, v in enumerate(_cutoff(t / T))]
+    c = [t ** m / math.factorial(m), t ** (m - 1) / math.factorial(m - 1),
+         t ** (m - 2) / math.factorial(m - 2)]
+    out = [c[0] * f[0], c[1] * f[0] + c[0] * f[1], c[2] * f[0] + 2 * c[1] * f[1] + c[0] * f[2]]
+    out.append(np.gradient(out[2], t, edge_order=2))
+    out.append(np.gradient(out[3], t, edge_order=2))
+    return out
+
+
+class Problem:
+    """Rotor torques along the plan of every plant, and their Jacobian in the snap values."""
+
+    def __init__(self, pp: dict, cp: dict, plants: list[dict], knots: int) -> None:
+        if pp['model'] != 'single_link' or len(pp['joints']) != 1:
+            raise SystemExit('startup_plan: a single link with one joint only (the inverse '
+                             f"dynamics here), the config has {pp['model']} with "
+                             f"{len(pp['joints'])} joint(s)")
+        self.T = T = cp['startup_s']
+        if not T > 1.0 - 1e-9:
+            raise SystemExit(f'startup_plan: startup_s must be >= 1 s, got {T:g}')
+        self.t = np.linspace(0.0, T, GRID)
+        s = self.t / T
+        n = knots
+        zero = np.zeros(n)
+        self.affine = np.array(derivatives(zero, knot_values(zero, 1.0 / (n - 1)), s))  # (5, G)
+        basis = []
+        for e in np.eye(n):
+            basis.append(np.array(derivatives(e, knot_values(e, 1.0 / (n - 1)), s))
+                         - self.affine)
+        self.basis = np.stack(basis, axis=-1)                          # (5, G, N)
+        scale = T ** (2.0 - np.arange(5))                              # d^k/dtau^k of T^2 E(s)
+        self.affine *= scale[:, None]
+        self.basis *= scale[:, None, None]
+        a, w, c = cp['qd_amplitude_rad'][0], cp['qd_frequency_rad_s'][0], cp['qd_offset_rad'][0]
+        t = self.t
+        self.q_d = [c + a * np.sin(w * t), a * w * np.cos(w * t), -a * w * w * np.sin(w * t),
+                    -a * w ** 3 * np.cos(w * t), a * w ** 4 * np.sin(w * t)]
+        # the j0 part of e_s, as in the law: j0 tau^3 / 6 psi(tau / T)
+        self.F = times_psi(3, t, T)
+        self.plants = []
+        q0, dq0 = pp['q0_rad'][0], pp['dq0_rad_s'][0]
+        g = pp['gravity_mps2']
+        sign = 1.0 if pp['gravity_convention'] == 'sin' else -1.0
+        for p in plants:
+            m, L = p['link_mass_kg'][0], p['link_length_m'][0]
+            trig = math.sin(q0) if sign > 0 else math.cos(q0)
+            dtrig = math.cos(q0) if sign > 0 else -math.sin(q0)
+            acc = -g * trig / L                   # zero windup: the link falls
+            jerk = -g * dtrig * dq0 / L
+            self.plants.append(dict(
+                M=m * L * L, mgL=m * g * L, sign=sign,
+                J=np.array([p['J1_kgm2'][0], p['J2_kgm2'][0]]),
+                B=np.array([p['B1_Nms_per_rad'][0], p['B2_Nms_per_rad'][0]]),
+                K=np.array([p['K1_Nm_per_rad'][0], p['K2_Nm_per_rad'][0]]),
+                a0=self.q_d[2][0] - acc, j0=self.q_d[3][0] - jerk))
+
+    def a0_part(self, snap) -> list:
+        """The a0 part of e_s per unit a0, T^2 E(tau / T), and four derivatives, on the grid."""
+        return [self.affine[k] + self.basis[k] @ snap for k in range(5)]
+
+    def e_s(self, snap, a0, j0):
+        """e_s and its first four derivatives along the time grid."""
+        return [a0 * part + j0 * self.F[k] for k, part in enumerate(self.a0_part(snap))]
+
+    def torques(self, snap, jacobian: bool = False, a0_part: list | None = None):
+        """(P, 2, G) rotor torques along the plan of ``snap`` (or, given ``a0_part``, along that
+        a0 part); with ``jacobian`` also (P, 2, G, N)."""
+        U, G = [], []
+        part = self.a0_part(snap) if a0_part is None else a0_part
+        for p in self.plants:
+            e = [p['a0'] * part[k] + p['j0'] * self.F[k] for k in range(5)]
+            q = [self.q_d[k] - e[k] for k in range(5)]
+            M, mgL, KT = p['M'], p['mgL'], p['K'].sum()
+            if p['sign'] > 0:
+                tr, d1 = np.sin(q[0]), np.cos(q[0])
+            else:
+                tr, d1 = np.cos(q[0]), -np.sin(q[0])
+            d2 = -tr
+            z = (M * q[2] + mgL * tr) / KT
+            dz = (M * q[3] + mgL * d1 * q[1]) / KT
+            ddz = (M * q[4] + mgL * (d1 * q[2] + d2 * q[1] ** 2)) / KT
+            U.append(p['J'][:, None] * (q[2] + ddz) + p['B'][:, None] * (q[1] + dz)
+                     + p['K'][:, None] * z)
+            if jacobian:
+                dq = [-p['a0'] * self.basis[k] for k in range(5)]           # (G, N)
+                c = lambda v: v[:, None]                                    # noqa: E731
+                d3 = -d1
+                dz_c = (M * dq[2] + mgL * c(d1) * dq[0]) / KT
+                ddz_c = (M * dq[3] + mgL * (c(d1) * dq[1] + c(d2 * q[1]) * dq[0])) / KT
+                dddz_c = (M * dq[4] + mgL * (c(d1) * dq[2] + c(d2 * q[2]) * dq[0]
+                                             + c(2 * d2 * q[1]) * dq[1]
+                                             + c(d3 * q[1] ** 2) * dq[0])) / KT
+                G.append(np.stack([p['J'][i] * (dq[2] + dddz_c) + p['B'][i] * (dq[1] + ddz_c)
+                                   + p['K'][i] * dz_c for i in range(2)]))
+        return np.array(U), (np.array(G) if jacobian else None)
+
+
+def _excess(prob: Problem, U, limit: float, late_limit: float) -> float:
+    late = prob.t >= LATE_S
+    peak = np.abs(U).max(axis=(1, 2))
+    late_peak = np.abs(U[:, :, late]).max(axis=(1, 2))
+    return float(np.sum(np.maximum(0.0, peak - limit))
+                 + LATE_WEIGHT * np.sum(np.maximum(0.0, late_peak - late_limit)))
+
+
+def design(prob: Problem, knots: int, limit: float, late_limit: float, tail: float,
+           iterations: int = 15, log=print) -> np.ndarray:
+    """The sequential LP of the module docstring; returns the snap values."""
+    from scipy.optimize import linprog
+    n = knots
+    end = np.vstack([prob.basis[k][-1] for k in range(4)] + [np.eye(n)[-1]])
+    end_rhs = -np.array([prob.affine[k][-1] for k in range(4)] + [0.0])
+    snap = np.linalg.lstsq(end, end_rhs, rcond=None)[0]
+    a0s = [p['a0'] for p in prob.plants]
+    tail_idx = prob.t >= 1.0 - 1e-12
+    late = np.tile(prob.t >= LATE_S, 2)
+    P = len(prob.plants)
+    delta = 50.0
+    for it in range(iterations):
+        U, Gj = prob.torques(snap, jacobian=True)
+        Uf, Gf = U.reshape(P, -1), Gj.reshape(P, -1, n)
+        rows, rhs = [], []
+        for p in range(P):
+            for sel, lim, col in ((np.abs(Uf[p]) > limit - 25.0, limit, p),
+                                  (late & (np.abs(Uf[p]) > late_limit - 20.0), late_limit, P + p)):
+                if np.any(sel):
+                    S = np.zeros((int(sel.sum()), 2 * P))
+                    S[:, col] = -1.0
+                    rows += [np.hstack([Gf[p][sel], S]), np.hstack([-Gf[p][sel], S])]
+                    rhs += [lim - Uf[p][sel], lim + Uf[p][sel]]
+        for a0 in (min(a0s), max(a0s)):           # |e_s| <= tail on [1 s, T], j0 = its plants'
+            j0 = prob.plants[int(np.argmin(np.abs(np.array(a0s) - a0)))]['j0']
+            pos = prob.e_s(snap, a0, j0)[0][tail_idx]
+            Gt = np.hstack([a0 * prob.basis[0][tail_idx], np.zeros((int(tail_idx.sum()), 2 * P))])
+            rows += [Gt, -Gt]
+            rhs += [tail - pos, tail + pos]
+        A = np.vstack(rows)
+        b = np.concatenate(rhs)
+        Aeq = np.hstack([end, np.zeros((end.shape[0], 2 * P))])
+        r = linprog(np.concatenate([np.zeros(n), np.ones(P), LATE_WEIGHT * np.ones(P)]),
+                    A_ub=A, b_ub=b, A_eq=Aeq, b_eq=end_rhs - end @ snap,
+                    bounds=[(-delta, delta)] * n + [(0.0, None)] * (2 * P), method='highs')
+        if r.status != 0:
+            log(f'  LP {it}: {r.message}')
+            break
+        trial = snap + r.x[:n]
+        before = _excess(prob, U, limit, late_limit)
+        after = _excess(prob, prob.torques(trial)[0], limit, late_limit)
+        if after < before:
+            snap, delta = trial, delta * 1.5
+        else:
+            delta *= 0.3
+        log(f'  step {it:2d}: excess {min(before, after):9.2f} N m (trust region {delta:.3g})')
+        if delta < 1e-3:
+            break
+    return snap
+
+
+def summary(prob: Problem, snap, limit: float, late_limit: float) -> str:
+    U, _ = prob.torques(snap)
+    peak = np.abs(U).max(axis=(1, 2))
+    late = np.abs(U[:, :, prob.t >= LATE_S]).max(axis=(1, 2))
+    return (f'{len(peak)} design plants: peak torque <= {limit:g} N m on {int(np.sum(peak <= limit))}'
+            f', <= 50 N m on {int(np.sum(peak <= 50.0))}; after {LATE_S:g} s <= {late_limit:g} '
+            f'N m on {int(np.sum(late <= late_limit))}')
+
+
+def compare(pp: dict, cp: dict, knots: int, psi_s: float) -> None:
+    """Peak rotor torque along the config's snap plan and along the psi plan of ``psi_s``, on
+    the nominal plant, check_issue3's 20 plants of seed 3 and the box's corners."""
+    from rlfj_sim.check_issue3 import corner_plants, random_plants
+    from rlfj_control.core.startup import SnapPlan
+    box = Box.from_params(cp)
+    plants = [pp] + [p for _, p, _ in random_plants(pp, 20, 3, box) + corner_plants(pp, box)]
+    prob = Problem(pp, cp, plants, len(cp['startup_snap']))
+    snap = SnapPlan(cp['startup_snap']).snap
+    t = prob.t
+    psi = [np.where(t < psi_s, v, 0.0) for v in times_psi(2, t, psi_s)]
+    bins = (0.0, 45.0, 50.0, 55.0, math.inf)
+    for label, U in ((f"snap plan, startup_s {cp['startup_s']:g} s", prob.torques(snap)[0]),
+                     (f'psi plan, startup_s {psi_s:g} s', prob.torques(snap, a0_part=psi)[0])):
+        peak = np.abs(U).max(axis=(1, 2))
+        counts = ', '.join(f'{int(np.sum((peak >= lo) & (peak < hi)))} in [{lo:g}, {hi:g})'
+                           for lo, hi in zip(bins, bins[1:]))
+        print(f'{label}: peak rotor torque [N m] of {len(peak)} plants: {counts}')
+
+
+def main(argv=None) -> int:
+    from rlfj_sim.check_issue3 import load
+    ap = argparse.ArgumentParser(prog='startup_plan', description=__doc__.splitlines()[0])
+    ap.add_argument('--config', type=Path,
+                    default=Path(__file__).resolve().parents[2] / 'config' / 'robust.yaml')
+    ap.add_argument('--knots', type=int, default=40)
+    ap.add_argument('--limit-Nm', type=float, default=44.0)
+    ap.add_argument('--late-limit-Nm', type=float, default=30.0)
+    ap.add_argument('--tail-rad', type=float, default=0.01)
+    ap.add_argument('--plants', type=int, default=100)
+    ap.add_argument('--seed', type=int, default=101)
+    ap.add_argument('--compare', action='store_true',
+                    help="no design: peak torques along the config's plan and along psi at "
+                         "--psi-s on check_issue3's plants (seed 3 and the corners)")
+    ap.add_argument('--psi-s', type=float, default=1.0)
+    args = ap.parse_args(argv)
+    pp, cp = load(args.config)
+    if args.compare:
+        compare(pp, cp, args.knots, args.psi_s)
+        return 0
+    t0 = time.perf_counter()
+    prob = Problem(pp, cp, design_plants(pp, Box.from_params(cp), args.plants, args.seed),
+                   args.knots)
+    start = np.linalg.lstsq(np.vstack([prob.basis[k][-1] for k in range(4)]
+                                      + [np.eye(args.knots)[-1]]),
+                            -np.array([prob.affine[k][-1] for k in range(4)] + [0.0]),
+                            rcond=None)[0]
+    print(f'start (least-norm plan at rest): {summary(prob, start, args.limit_Nm, args.late_limit_Nm)}')
+    snap = design(prob, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
+    print(f'designed: {summary(prob, snap, args.limit_Nm, args.late_limit_Nm)} '
+          f'({time.perf_counter() - t0:.0f} s)')
+    print('startup_snap: [' + ', '.join(f'{v:.6g}' for v in snap) + ']')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""The snap-profile start-up plan (core/startup.py), its parameter rule, the law's use of it and
+the LP that designs it (rlfj_control.tuning.startup_plan)."""
+import numpy as np
+import pytest
+
+from rlfj_control.core.bounds import Box
+from rlfj_control.core.config import node_params
+from rlfj_control.core.params import CONTROLLER_PARAMS, STARTUP_SNAP, ParameterError, validate
+from rlfj_control.core.startup import SnapPlan
+from rlfj_sim.offline import simulate
+
+from conftest import CONFIG
+
+
+def test_plan_starts_at_unit_error_acceleration_and_ends_at_rest_c4():
+    plan = SnapPlan(STARTUP_SNAP)
+    E, E1, E2 = plan(np.array([0.0, 1.0 - 1e-9, 1.0, 1.5]))
+    assert (E[0], E1[0], E2[0]) == (0.0, 0.0, 1.0)
+    assert np.all(np.abs([E[1], E1[1], E2[1]]) < 1e-9) and E[2] == E1[2] == E2[2] == 0.0
+    # E' and E'' are the derivatives of E (central differences, inside and across knots)
+    s = np.linspace(-0.01, 0.999, 997)
+    h = 1e-5
+    for k, (lo, hi) in enumerate(((0, 1), (1, 2))):
+        d = (plan(s + h)[lo] - plan(s - h)[lo]) / (2 * h)
+        np.testing.assert_allclose(d, plan(s)[hi], atol=1e-6)
+    # the snap (4th derivative) is continuous: the torque along the plan has no step
+    jerk = lambda x: (plan(x + h)[2] - plan(x - h)[2]) / (2 * h)   # noqa: E731
+    snap = (jerk(s + 1e-4) - jerk(s - 1e-4)) / 2e-4
+    assert np.max(np.abs(np.diff(snap))) < 5.0
+
+
+def test_rounded_values_are_projected_and_a_plan_not_at_rest_is_refused():
+    exact = SnapPlan(STARTUP_SNAP).snap
+    rounded = SnapPlan(np.round(exact, 2))
+    assert np.max(np.abs(rounded.snap - exact)) < 0.05
+    assert abs(rounded(np.array([1.0 - 1e-12]))[0][0]) < 1e-10
+    bad = list(STARTUP_SNAP)
+    bad[5] += 20.0
+    with pytest.raises(ParameterError, match="'startup_snap'.*end at rest.*misses by"):
+        validate(CONTROLLER_PARAMS, {'startup_snap': bad})
+    with pytest.raises(ParameterError, match="'startup_shape'.*one of psi, snap"):
+        validate(CONTROLLER_PARAMS, {'startup_shape': 'bang'})
+
+
+def test_psi_shape_is_unchanged_and_snap_shape_follows_the_plan():
+    """tuned.yaml ('psi') gives the same reference as before the option; with 'snap' the
+    reference's a0 part is a0 T^2 E(tau / T) (checked against the plan directly)."""
+    from rlfj_control.core.law import make_law
+    from rlfj_sim.offline import setup
+    pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=0.01)
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    plant, law, _ = setup(pp, cp)
+    law.step(0.0, *plant.blocks())
+    plant.step(np.zeros(1), np.zeros(1))
+    law.step(plant.t, *plant.blocks())                  # 'corrected': planned at this sample
+    e0, de0, a0, j0 = law._start
+    T = cp['startup_s']
+    psi_law = make_law(dict(cp, startup_shape='psi'))
+    psi_law.__dict__.update(_start=law._start, _t0=law._t0)
+    t = law._t0 + np.array([[0.2], [0.7], [1.2]])
+    E = SnapPlan(cp['startup_snap'])((t - law._t0) / T)[0]
+    # the two references differ by exactly the a0 parts: a0 T^2 E against p psi's a0 tau^2 / 2 psi
+    from rlfj_control.core.law import _cutoff
+    tau = t - law._t0
+    diff = law._reference(t)[0] - psi_law._reference(t)[0]
+    np.testing.assert_allclose(diff, -a0 * (T * T * E - 0.5 * tau * tau * _cutoff(tau / T)[0]),
+                               atol=1e-12)
+
+
+def test_snap_plan_keeps_an_off_nominal_plant_the_psi_start_up_loses():
+    """random#03 of check_issue3 (m x1.39, L x1.09, K_2 x0.59): robust.yaml with the designed
+    snap plan tracks from 1 s; the same config with the psi start-up of 1 s diverges."""
+    from rlfj_sim.check_issue3 import random_plants
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    name, plant, _ = random_plants(node_params(CONFIG / 'robust.yaml', 'plant'), 20, 3,
+                                   Box.from_params(cp))[3]
+    plant = dict(plant, duration_s=2.5)
+    errors = {}
+    for shape, T in (('snap', cp['startup_s']), ('psi', 1.0)):
+        trace = simulate(plant, dict(cp, startup_shape=shape, startup_s=T))
+        errors[shape] = float(np.max(np.abs(trace.e_L[trace.t >= 1.0])))
+    assert errors['snap'] <= 2e-2 and errors['psi'] > 1.0, errors
+
+
+def test_design_lp_lowers_the_excess_and_gives_a_plan_at_rest():
+    """A small design (6 plants, 12 knots): the designed plan ends at rest and its torque
+    excess over the limits is below the least-norm start's."""
+    from rlfj_control.tuning.startup_plan import Problem, _excess, design, design_plants
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    plants = design_plants(pp, Box.of(0.5, ['link_mass_kg', 'K1_Nm_per_rad']), 2, 5)
+    prob = Problem(pp, cp, plants, 12)
+    snap = design(prob, 12, 30.0, 20.0, 0.01, iterations=6, log=lambda *_: None)
+    SnapPlan(snap)
+    start = design(prob, 12, 30.0, 20.0, 0.01, iterations=0, log=lambda *_: None)
+    assert (_excess(prob, prob.torques(snap)[0], 30.0, 20.0)
+            < _excess(prob, prob.torques(start)[0], 30.0, 20.0))
