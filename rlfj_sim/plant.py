@@ -7,6 +7,7 @@ see :mod:`rlfj_control.core.model`); one plant is the batch of none.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Mapping
 
@@ -26,11 +27,13 @@ class Disturbances:
     a_m: float
     w_m: float
 
-    def __call__(self, t: float, n: int):
-        """(T_L, T_m1, T_m2) at time t, each one entry per joint [N m]."""
-        T_L = np.full(n, self.a_L * np.sin(self.w_L * t))
-        T_m = np.full(n, self.a_m * np.sin(self.w_m * t))
-        return T_L, T_m, T_m
+    def __call__(self, t: float, n: int | None):
+        """(T_L, T_m1, T_m2) at time t, each one entry per joint [N m]; n None: floats."""
+        T_L = self.a_L * math.sin(self.w_L * t)
+        T_m = self.a_m * math.sin(self.w_m * t)
+        if n is None:
+            return T_L, T_m, T_m
+        return np.full(n, T_L), np.full(n, T_m), np.full(n, T_m)
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,8 @@ class Plant:
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self.disturbances = disturbances
         self.x = np.array(x0, dtype=float)
+        # one plant of one single-link joint: its step runs on Python floats (same arithmetic)
+        self._float_model = model.as_floats() if self.x.shape == (6,) else None
         self.k = 0
         self.failed = np.zeros((2, self.n), dtype=bool)     # failed[i, j]: actuator i+1, joint j
         zero = np.zeros(self.x.shape[:-1] + (self.n,))
@@ -112,16 +117,22 @@ class Plant:
         a1 = np.where(self.failed[0], 0.0, np.clip(u1, -lim1, lim1))
         a2 = np.where(self.failed[1], 0.0, np.clip(u2, -lim2, lim2))
         self.applied = (a1, a2)
-        model, dist, n = self.model, self.disturbances, self.n
+        dist, n = self.disturbances, self.n
+        model = self._float_model
+        if model is None:
+            x = split_state(self.x, n)
+            model = self.model
+        else:                             # the same expressions on floats
+            x = tuple(self.x.tolist())
+            a1, a2, n = float(a1[0]), float(a2[0]), None
 
         def f(t, x):
             T_L, T_m1, T_m2 = dist(t, n)
-            return model.derivative(x, a1, a2, T_L, T_m1, T_m2)
+            return model.derivative_blocks(x, a1, a2, T_L, T_m1, T_m2)
 
         h = self.dt / self.substeps
         t0 = self.t
-        x = self.x
         for s in range(self.substeps):
             x = rk4_step(f, t0 + s * h, x, h)
-        self.x = x
+        self.x = np.array(x, dtype=float) if n is None else np.concatenate(x, axis=-1)
         self.k += 1

@@ -80,3 +80,26 @@ def test_time_is_k_dt_without_drift(plant_params):
     for _ in range(3000):
         plant.step(np.zeros(1), np.zeros(1))
     assert plant.t == 3.0
+
+
+@pytest.mark.parametrize('convention', ['sin', 'cos'])
+def test_one_plant_on_floats_steps_as_the_array_path_bit_for_bit(plant_params, convention):
+    """A single plant of one joint steps on Python floats (Plant._float_model); a batch of one
+    (the arrays the batch simulator uses) gives the same states to the last bit, with
+    disturbances, gear ratio 2, substeps, saturated commands and a failed actuator."""
+    p = dict(plant_params, gravity_convention=convention, gear_ratio_2=[2.0], substeps=3,
+             J1_kgm2=[0.7], K2_Nm_per_rad=[13.0])
+    one, batch = Plant.from_params(p), Plant.from_params(p, (1,))
+    assert one._float_model is not None and batch._float_model is None
+    rng = np.random.default_rng(3)
+    for k in range(400):
+        if k == 200:
+            for pl in (one, batch):
+                pl.request_fault(FaultAction(pl.t, 0, 2, True))
+                pl.apply_due_faults()
+        u1, u2 = rng.uniform(-80, 80, size=(2, 1))
+        one.step(u1, u2)
+        batch.step(u1, u2)
+        np.testing.assert_array_equal(one.x, batch.x[0])
+        np.testing.assert_array_equal(np.stack(one.applied), np.stack(batch.applied))
+    assert one.applied[1][0] == 0.0 and abs(one.applied[0][0]) <= 50.0

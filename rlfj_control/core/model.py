@@ -10,7 +10,8 @@ against it: one call evaluates a batch of plants at a batch of points (the batch
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Mapping
 
@@ -66,9 +67,24 @@ class SingleLink:
         return np.zeros((self.n, self.n))
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
-        """G(q) (2.1), q (..., n)."""
-        trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
+        """G(q) (2.1), q (..., n), or one joint's float (with math, see :meth:`as_floats`)."""
+        if type(q) is float:
+            if not math.isfinite(q):
+                return math.nan             # as numpy's sin(inf) (math's raises ValueError)
+            trig = math.sin(q) if self.convention == 'sin' else math.cos(q)
+        else:
+            trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
         return self._mgL * trig
+
+    def as_floats(self) -> 'SingleLink':
+        """This link of one joint with Python floats for its parameters and m L^2, m g L (the
+        values the arrays hold, not recomputed): the same expressions then run on floats, one
+        sample without a numpy call per operation (the plant's step, :mod:`rlfj_sim.plant`)."""
+        if np.shape(self.mass) != (1,):
+            raise ValueError(f'SingleLink.as_floats: one joint only, not {np.shape(self.mass)}')
+        out = SingleLink(float(self.mass[0]), float(self.length[0]), self.gravity, self.convention)
+        out.__dict__.update(_mL2=float(self._mL2[0]), _mgL=float(self._mgL[0]))
+        return out
 
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Link acceleration solving M(q) ddq = tau - V_m dq - G (2.1), (..., n)."""
@@ -232,6 +248,11 @@ class Actuator:
         """Modified stiffness K_bar_i = K_i Gamma_i (2.4)."""
         return self.K * self.gamma
 
+    def as_floats(self) -> 'Actuator':
+        """This actuator of one joint with Python floats (see SingleLink.as_floats)."""
+        return Actuator(*(float(np.asarray(v).reshape(-1)[0]) for v in
+                          (self.J, self.B, self.K, self.gamma)))
+
 
 @dataclass(frozen=True)
 class RLFJModel:
@@ -258,13 +279,29 @@ class RLFJModel:
                    T_L: np.ndarray, T_m1: np.ndarray, T_m2: np.ndarray) -> np.ndarray:
         """dx/dt of (2.1)-(2.3) for applied actuator torques u1, u2 and disturbances;
         x (..., 6 n), the others (..., n)."""
-        q, dq, q_m1, dq_m1, q_m2, dq_m2 = split_state(x, self.n)
+        return np.concatenate(self.derivative_blocks(split_state(x, self.n), u1, u2, T_L, T_m1,
+                                                     T_m2), axis=-1)
+
+    def derivative_blocks(self, x: tuple, u1, u2, T_L, T_m1, T_m2) -> tuple:
+        """dx/dt of (2.1)-(2.3) by blocks: x = (q, dq, q_m1, dq_m1, q_m2, dq_m2), each (..., n)
+        or, for the model of :meth:`as_floats`, each a float; returns the same blocks."""
+        q, dq, q_m1, dq_m1, q_m2, dq_m2 = x
         tau1, tau2 = self.spring_torques(q, q_m1, q_m2)
         ddq = self.links.forward(q, dq, tau1 + tau2 - T_L)                       # (2.1)
         a1, a2 = self.act1, self.act2
         ddq_m1 = (u1 - a1.B * dq_m1 - a1.gamma * tau1 - T_m1) / a1.J             # (2.2)
         ddq_m2 = (u2 - a2.B * dq_m2 - a2.gamma * tau2 - T_m2) / a2.J             # (2.3)
-        return np.concatenate((dq, ddq, dq_m1, ddq_m1, dq_m2, ddq_m2), axis=-1)
+        return dq, ddq, dq_m1, ddq_m1, dq_m2, ddq_m2
+
+    def as_floats(self) -> 'RLFJModel | None':
+        """The model of one single-link joint on Python floats (same values), or None for
+        any other (more joints, a batch of plants, the 2-link arm)."""
+        if type(self.links) is not SingleLink or np.shape(self.links.mass) != (1,) or any(
+                np.shape(v) != (1,) for a in (self.act1, self.act2)
+                for v in (a.J, a.B, a.K, a.gamma)):
+            return None
+        return replace(self, links=self.links.as_floats(), act1=self.act1.as_floats(),
+                       act2=self.act2.as_floats())
 
 
 def split_state(x: np.ndarray, n: int) -> tuple:
