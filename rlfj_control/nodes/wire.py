@@ -4,6 +4,7 @@ Topic names, motor naming and the checks a received message must pass live here 
 """
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -63,7 +64,7 @@ def field_array(values, order: list[int] | None, size: int, topic: str, field: s
     a = np.asarray(values, dtype=float)
     if a.shape != (size,):
         raise MessageRejected(f'{topic}: {field} has {a.size} entries, expected {size}', 'length')
-    if not np.all(np.isfinite(a)):
+    if not all(map(math.isfinite, a.tolist())):     # 0.3 us for a few entries; np.all: 5 us
         raise MessageRejected(f'{topic}: {field} has a non-finite value', 'non_finite')
     return a if order is None else a[order]
 
