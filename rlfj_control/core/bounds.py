@@ -20,7 +20,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .model import RLFJModel
+from .model import RLFJModel, trig
 from .norms import Norm
 from .params import UNCERTAIN
 
@@ -155,13 +155,7 @@ class ModelBounds:
         """Per-joint bound on |G(q)| over the box; q (..., n), or one joint's float."""
         if self.convention == 'const':
             return self.g_U
-        if type(q) is float:                 # the same function on a float, with math
-            if not math.isfinite(q):
-                return math.nan              # as numpy's sin(inf) (math's raises ValueError)
-            trig = math.sin(q) if self.convention == 'sin' else math.cos(q)
-        else:
-            trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
-        return self.g_U * abs(trig)
+        return self.g_U * abs(trig(self.convention, q))     # a float: with math (model.trig)
 
 
 def model_bounds(nominal: RLFJModel, box: Box, T_L_bound: float,

@@ -22,6 +22,16 @@ def _trig(convention: str):
     return np.sin if convention == 'sin' else np.cos
 
 
+def trig(convention: str, q):
+    """sin q ('sin') or cos q ('cos') of an array (numpy), or of one float (math, for the
+    float paths of one joint; nan for a non-finite q, as numpy gives, where math raises)."""
+    if type(q) is float:
+        if not math.isfinite(q):
+            return math.nan
+        return math.sin(q) if convention == 'sin' else math.cos(q)
+    return _trig(convention)(q)
+
+
 def _matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A x over the last axes: A (..., n, n), x (..., n)."""
     return np.einsum('...ij,...j->...i', A, x)
@@ -68,13 +78,7 @@ class SingleLink:
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """G(q) (2.1), q (..., n), or one joint's float (with math, see :meth:`as_floats`)."""
-        if type(q) is float:
-            if not math.isfinite(q):
-                return math.nan             # as numpy's sin(inf) (math's raises ValueError)
-            trig = math.sin(q) if self.convention == 'sin' else math.cos(q)
-        else:
-            trig = np.sin(q) if self.convention == 'sin' else np.cos(q)
-        return self._mgL * trig
+        return self._mgL * trig(self.convention, q)
 
     def as_floats(self) -> 'SingleLink':
         """This link of one joint with Python floats for its parameters and m L^2, m g L (the

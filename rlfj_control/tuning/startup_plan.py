@@ -261,10 +261,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     prob = Problem(pp, cp, design_plants(pp, Box.from_params(cp), args.plants, args.seed),
                    args.knots)
-    start = np.linalg.lstsq(np.vstack([prob.basis[k][-1] for k in range(4)]
-                                      + [np.eye(args.knots)[-1]]),
-                            -np.array([prob.affine[k][-1] for k in range(4)] + [0.0]),
-                            rcond=None)[0]
+    start = design(prob, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad,
+                   iterations=0)                     # the least-norm plan at rest
     print(f'start (least-norm plan at rest): {summary(prob, start, args.limit_Nm, args.late_limit_Nm)}')
     snap = design(prob, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
     print(f'designed: {summary(prob, snap, args.limit_Nm, args.late_limit_Nm)} '
