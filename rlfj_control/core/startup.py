@@ -28,21 +28,30 @@ from .params import ParameterError
 END_TOLERANCE = 1e-3
 
 
-def knot_values(snap: np.ndarray, ds: float) -> np.ndarray:
+def knot_values(snap: np.ndarray) -> np.ndarray:
     """(P, V, A, J) of E at every knot (rows), integrating the piecewise-linear snap exactly."""
     n = snap.size
+    x = 1.0 / (n - 1)
     out = np.zeros((n, 4))
     out[0] = (0.0, 0.0, 1.0, 0.0)
     for k in range(n - 1):
         P, V, A, J = out[k]
-        a, b = snap[k], (snap[k + 1] - snap[k]) / ds
-        x = ds
+        a, b = snap[k], (snap[k + 1] - snap[k]) / x
         out[k + 1] = (P + V * x + A * x * x / 2 + J * x ** 3 / 6 + a * x ** 4 / 24
                       + b * x ** 5 / 120,
                       V + A * x + J * x * x / 2 + a * x ** 3 / 6 + b * x ** 4 / 24,
                       A + J * x + a * x * x / 2 + b * x ** 3 / 6,
                       J + a * x + b * x * x / 2)
     return out
+
+
+def end_conditions(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M, b) with M snap = b exactly when the plan of ``n`` knot values ends at rest: E and
+    its first three derivatives, and the snap, zero at s = 1 (the end values are affine in
+    the snap values)."""
+    base = knot_values(np.zeros(n))[-1]
+    M = np.stack([knot_values(e)[-1] - base for e in np.eye(n)], axis=1)
+    return np.vstack([M, np.eye(n)[-1]]), -np.concatenate([base, [0.0]])
 
 
 class SnapPlan:
@@ -58,12 +67,8 @@ class SnapPlan:
         if c.ndim != 1 or c.size < 3 or not np.all(np.isfinite(c)):
             raise ParameterError("parameter 'startup_snap' breaks the rule: at least 3 finite "
                                  f'values, got {list(np.atleast_1d(c))}')
-        ds = 1.0 / (c.size - 1)
-        # the end values are affine in c: end(c) = end(0) + M c
-        base = knot_values(np.zeros_like(c), ds)[-1]
-        M = np.stack([knot_values(e, ds)[-1] - base for e in np.eye(c.size)], axis=1)
-        M = np.vstack([M, np.eye(c.size)[-1]])                            # S(1) = 0
-        end = np.concatenate([base, [0.0]]) + M @ c
+        M, b = end_conditions(c.size)
+        end = M @ c - b                                   # the end values at s = 1
         fix = np.linalg.lstsq(M, -end, rcond=None)[0]
         scale = max(float(np.max(np.abs(c))), 1.0)
         if float(np.max(np.abs(fix))) > END_TOLERANCE * scale:
@@ -72,8 +77,7 @@ class SnapPlan:
                 "E'', E''' and the snap zero at s = 1, to a rounding); it misses by "
                 + ', '.join(f'{v:.3g}' for v in end))
         self.snap = c + fix
-        self.ds = ds
-        self._knots = knot_values(self.snap, ds)                          # (N, 4)
+        self._knots = knot_values(self.snap)                              # (N, 4)
 
     def __call__(self, s):
         """(E, E', E'') at normalised times s (array or float): the polynomial of the first

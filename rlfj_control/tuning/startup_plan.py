@@ -35,7 +35,7 @@ import numpy as np
 
 from rlfj_control.core.bounds import Box
 from rlfj_control.core.law import _cutoff
-from rlfj_control.core.startup import derivatives, knot_values
+from rlfj_control.core.startup import derivatives, end_conditions, knot_values
 
 LATE_S = 0.97           # the torque after this is held to --late-limit-Nm
 LATE_WEIGHT = 5.0
@@ -75,11 +75,8 @@ class Problem:
         s = self.t / T
         n = knots
         zero = np.zeros(n)
-        self.affine = np.array(derivatives(zero, knot_values(zero, 1.0 / (n - 1)), s))  # (5, G)
-        basis = []
-        for e in np.eye(n):
-            basis.append(np.array(derivatives(e, knot_values(e, 1.0 / (n - 1)), s))
-                         - self.affine)
+        self.affine = np.array(derivatives(zero, knot_values(zero), s))  # (5, G)
+        basis = [np.array(derivatives(e, knot_values(e), s)) - self.affine for e in np.eye(n)]
         self.basis = np.stack(basis, axis=-1)                          # (5, G, N)
         scale = T ** (2.0 - np.arange(5))                              # d^k/dtau^k of T^2 E(s)
         self.affine *= scale[:, None]
@@ -161,8 +158,7 @@ def design(prob: Problem, knots: int, limit: float, late_limit: float, tail: flo
     """The sequential LP of the module docstring; returns the snap values."""
     from scipy.optimize import linprog
     n = knots
-    end = np.vstack([prob.basis[k][-1] for k in range(4)] + [np.eye(n)[-1]])
-    end_rhs = -np.array([prob.affine[k][-1] for k in range(4)] + [0.0])
+    end, end_rhs = end_conditions(n)
     snap = np.linalg.lstsq(end, end_rhs, rcond=None)[0]
     a0s = [p['a0'] for p in prob.plants]
     tail_idx = prob.t >= 1.0 - 1e-12
