@@ -7,6 +7,12 @@ plant's side: 'rate' publishes at a fixed rate from a timer and measures each ro
 (publish to the answer's arrival); 'lockstep' publishes the next sample when the answer to
 the previous one has arrived and counts round trips per second. The ping prints one JSON line.
 Both use the nodes' stream QoS and the executor named by --executor (see benchmarks.executors).
+
+``--messages system`` sends what the system sends per sample, without its work: the ping
+publishes a JointState of the links, one of the 2n motors and a /clock per sample; the echo
+waits for both halves of a stamp and answers with a MotorCommand, then a ControllerState (the
+controller's order). That is the floor of the system's interface; 'bare' (default) is the
+floor of one message each way.
 """
 from __future__ import annotations
 
@@ -18,6 +24,7 @@ import time
 import numpy as np
 
 PING, PONG = '/bench_ping', '/bench_pong'
+MOTORS, CLOCK, STATE = '/bench_ping_motors', '/bench_clock', '/bench_pong_state'
 
 
 def main(argv=None) -> int:
@@ -28,6 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument('--seconds', type=float, default=5.0)
     ap.add_argument('--joints', type=int, default=1)
     ap.add_argument('--executor', default='single')
+    ap.add_argument('--messages', choices=('bare', 'system'), default='bare')
     args = ap.parse_args(argv)
 
     import rclpy
@@ -37,26 +45,57 @@ def main(argv=None) -> int:
 
     from rlfj_control.core.timebase import set_stamp, stamp_ns
     from rlfj_control.nodes.common import STREAM_QOS, make_executor
-    from rlfj_msgs.msg import MotorCommand
+    from rlfj_msgs.msg import ControllerState, MotorCommand
+    from rosgraph_msgs.msg import Clock
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node(f'bench_{args.role}')
     joints = [f'joint{j + 1}' for j in range(args.joints)]
+    motors = [f'{j}_motor{i}' for i in (1, 2) for j in joints]
+    system = args.messages == 'system'
     done = []
 
     if args.role == 'echo':
         pub = node.create_publisher(MotorCommand, PONG, STREAM_QOS)
+
+        state_pub = node.create_publisher(ControllerState, STATE, STREAM_QOS)
+        halves: dict = {PING: {}, MOTORS: {}}
 
         def answer(msg: JointState) -> None:
             cmd = MotorCommand(joint_names=msg.name, u_m1=list(msg.position),
                                u_m2=list(msg.velocity))
             cmd.header.stamp = msg.header.stamp
             pub.publish(cmd)
-        node.create_subscription(JointState, PING, answer, STREAM_QOS)
+            if system:
+                s = ControllerState(law='robust', joint_names=msg.name)
+                s.header.stamp = msg.header.stamp
+                for name in ('q_d', 'dq_d', 'e_l', 'de_l', 'r_l', 'u_l', 'eta_1', 'eta_2',
+                             'u_eta_1', 'u_eta_2', 'pi_1', 'pi_2', 'u_m1', 'u_m2'):
+                    setattr(s, name, list(msg.position))
+                state_pub.publish(s)
+
+        def half(topic: str):
+            def on_half(msg: JointState) -> None:
+                ns = stamp_ns(msg.header.stamp)
+                mine, other = halves[topic], halves[MOTORS if topic == PING else PING]
+                if ns in other:
+                    links = msg if topic == PING else other.pop(ns)
+                    other.clear()
+                    answer(links)
+                else:
+                    mine[ns] = msg
+            return on_half
+        if system:
+            for topic in (PING, MOTORS):
+                node.create_subscription(JointState, topic, half(topic), STREAM_QOS)
+        else:
+            node.create_subscription(JointState, PING, answer, STREAM_QOS)
         node.create_subscription(JointState, PING + '_stop', lambda _m: done.append(1),
                                  STREAM_QOS)
     else:
         pub = node.create_publisher(JointState, PING, STREAM_QOS)
+        motor_pub = node.create_publisher(JointState, MOTORS, STREAM_QOS)
+        clock_pub = node.create_publisher(Clock, CLOCK, STREAM_QOS)
         stop_pub = node.create_publisher(JointState, PING + '_stop', STREAM_QOS)
         total = int(round(args.seconds * args.rate_hz)) if args.mode == 'rate' else None
         sent_at = {}
@@ -69,6 +108,14 @@ def main(argv=None) -> int:
             set_stamp(msg.header.stamp, k * 1_000_000)
             sent_at[k] = time.perf_counter_ns()
             pub.publish(msg)
+            if system:
+                m = JointState(name=motors, position=[0.1 * k] * len(motors),
+                               velocity=[0.2] * len(motors), effort=[0.0] * len(motors))
+                m.header.stamp = msg.header.stamp
+                motor_pub.publish(m)
+                clock = Clock()
+                clock.clock = msg.header.stamp
+                clock_pub.publish(clock)
 
         def on_pong(msg: MotorCommand) -> None:
             now = time.perf_counter_ns()
@@ -124,7 +171,8 @@ def main(argv=None) -> int:
         stop_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
         ms = np.array(rtt, dtype=float) * 1e-6
         sent = state['k'] if args.mode == 'rate' else state['k'] + 1
-        out = {'mode': args.mode, 'executor': args.executor, 'joints': args.joints,
+        out = {'mode': args.mode, 'messages': args.messages, 'executor': args.executor,
+               'joints': args.joints,
                'sent': sent, 'answered': len(rtt), 'wall_s': wall}
         if args.mode == 'rate':
             # a sample not answered within its period, or not at all: what the plant counts as

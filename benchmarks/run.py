@@ -76,14 +76,15 @@ def load_text() -> str:
 
 
 # --- 1. floor ------------------------------------------------------------------------------
-def pingpong(workdir: Path, executor: str, transport: str, mode: str, seconds: float) -> dict:
+def pingpong(workdir: Path, executor: str, transport: str, mode: str, seconds: float,
+             messages: str = 'bare') -> dict:
     env = node_env(workdir) if transport == 'shm' else dict(node_env(workdir))
     if transport == 'udp':
         env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
     argv = [sys.executable, '-m', 'benchmarks.pingpong']
-    echo = Proc(argv + ['echo', '--executor', executor], env)
+    echo = Proc(argv + ['echo', '--executor', executor, '--messages', messages], env)
     ping = Proc(argv + ['ping', '--executor', executor, '--mode', mode, '--seconds',
-                        str(seconds)], env)
+                        str(seconds), '--messages', messages], env)
     try:
         ping.proc.wait(seconds + 90)
     finally:
@@ -115,6 +116,16 @@ def run_floor(workdir: Path, seconds: float) -> None:
                                                'load': load_text()},
                lockstep_rtf_cap=r['round_trips_per_s'] / 1000.0)
         FLOOR[(executor, transport, 'lockstep')] = r
+    # the floor of the system's own messages per sample (two JointStates and a /clock out,
+    # a MotorCommand and a ControllerState back), without the nodes' work: what lockstep allows
+    r = pingpong(workdir, 'events', 'shm', 'lockstep', min(seconds, 5.0), 'system')
+    figure('floor_lockstep_round_trips_per_s[events,shm,system messages]',
+           r['round_trips_per_s'], '1/s',
+           {'executor': 'events', 'transport': 'shm (bringup\'s profile)', 'joints': 1,
+            'msg': 'JointState x2 + Clock -> MotorCommand + ControllerState',
+            'seconds': round(r['wall_s'], 2), 'load': load_text()},
+           lockstep_rtf_cap=r['round_trips_per_s'] / 1000.0)
+    FLOOR[('events', 'shm', 'lockstep', 'system')] = r
 
 
 def ratio(value_ms: float, key: str) -> dict:
@@ -219,6 +230,7 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
     print(f'\n[3] lockstep: plant + controller processes, 1 ms step (load {load_text()})')
     target = TARGETS['lockstep_real_time_factor']
     cap = FLOOR.get(('events', 'shm', 'lockstep'), {}).get('round_trips_per_s')
+    system_cap = FLOOR.get(('events', 'shm', 'lockstep', 'system'), {}).get('round_trips_per_s')
     for label, config, n in (('paper', CONFIG / 'paper.yaml', 1),
                              ('paper', CONFIG / 'paper.yaml', 2),
                              ('paper', CONFIG / 'paper.yaml', 7),
@@ -230,6 +242,8 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
         extra = {'latency_p50_ms': r['latency_p50_ms'], 'latency_p99_ms': r['latency_p99_ms']}
         if cap:
             extra['floor_cap_rtf'] = cap / 1000.0
+        if system_cap:
+            extra['system_messages_cap_rtf'] = system_cap / 1000.0
         figure(f'lockstep_real_time_factor[{label},n={n}]', r['real_time_factor'], 'x', cond,
                f'>= {target:g} (paper, n=1)' if (label, n) == ('paper', 1) else '',
                r['real_time_factor'] >= target if (label, n) == ('paper', 1) else None,
@@ -237,6 +251,10 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
         if cap:
             print(f'      the bare ping-pong allows at most {cap / 1000.0:.2f} x; step = round '
                   f"trip p50 {r['latency_p50_ms']:.3f} ms + the plant's own work")
+        if system_cap:
+            print(f"      the system's messages without its work allow at most "
+                  f'{system_cap / 1000.0:.2f} x ({1e6 / system_cap:.0f} us a step; this run '
+                  f"{1e3 * r['wall_s'] / r['sim_s']:.0f} us)")
 
 
 # --- 4. realtime ---------------------------------------------------------------------------

@@ -207,8 +207,8 @@ class ControllerNode(Node):
         cmd.joint_names = self.joints
         cmd.u_m1 = out.u_m[0].tolist()
         cmd.u_m2 = out.u_m[1].tolist()
+        self.pub_cmd.publish(cmd)         # first: the plant waits for it, not for the state
         state = self.state_message(cmd.header, out)
-        self.pub_cmd.publish(cmd)
         self.pub_state.publish(state)
         self._last = (ns, cmd, state)
         self.samples += 1
