@@ -10,7 +10,9 @@ Sections (each can be chosen with ``--only``):
   bound, are the config's ``uncertain_parameters`` and ``uncertainty``) plus every corner of
   the box,
   both scenarios, in the batch simulator (rlfj_sim.batch: every run equal to its single
-  offline run) over the 2 cores; the worst plant named.
+  offline run) over the 2 cores; the worst plant named. Plants that diverge run again
+  without any torque limit: the line after the divergence check says how many diverge still
+  (the loop is unstable on them) and how many do not (saturation is the cause).
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 * ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
@@ -210,12 +212,12 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     div = [r[0] for r in results if not (r[1]['finite'] and r[2]['finite']
                                           and r[1]['max_e_1_10'] < DIVERGED
                                           and r[2]['max_e_1_10'] < DIVERGED)]
-    good = [r[0] for r in results if r[1]['finite'] and r[2]['finite']
-            and r[1]['max_e_1_10'] <= 2e-2 and r[2]['max_e_4_10'] <= 5e-2
-            and max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) < 1.0]
+    good = [r[0] for r in results if meets_figures(r[1], r[2])]
     print(f'  plants meeting every robustness figure: {len(good)} of {len(results)} '
           f"({sum(g.startswith('random') for g in good)} of {count} random)")
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
+    if div:
+        print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
               '< 1 (none after)')
@@ -232,6 +234,29 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     print(f'  worst of the random plants: {worst_rnd[0]} (both {worst_rnd[1]["max_e_1_10"]:.4g},'
           f' fail {worst_rnd[2]["max_e_4_10"]:.4g} rad); scale {scales[worst_rnd[0]]}')
     return worst_rnd[0], dict(plants[[p[0] for p in plants].index(worst_rnd[0])][1])
+
+
+def meets_figures(both: Mapping, fail: Mapping) -> bool:
+    """Every robustness figure of issue 3 on one plant: finite, max|e_L| <= 2e-2 rad over
+    [1, 10] s with both actuators and <= 5e-2 rad over [4, 10] s with actuator 2 failing,
+    no sample at the torque limit after 1 s."""
+    return bool(both['finite'] and fail['finite'] and both['max_e_1_10'] <= 2e-2
+                and fail['max_e_4_10'] <= 5e-2
+                and max(both['last_at_limit_s'], fail['last_at_limit_s']) < 1.0)
+
+
+def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
+    """Why the diverged plants diverge: run them again with neither the plant's torque limit
+    nor the controller's command clip. A plant that diverges then too has a closed loop that is
+    unstable on it (the gains' doing); one that does not diverges through saturation."""
+    free = dict(pp, torque_limit_Nm=[1e9] * len(pp['torque_limit_Nm']))
+    still = [r[0] for r in batch_pairs(free, dict(cp, command_limit_Nm=[0.0, 0.0]), plants,
+                                       workers)
+             if not (r[1]['finite'] and r[2]['finite'] and r[1]['max_e_1_10'] < DIVERGED
+                     and r[2]['max_e_1_10'] < DIVERGED)]
+    return (f'of the {len(plants)} diverged, without any torque limit (plant or command clip): '
+            f'{len(still)} diverge still (loop unstable on the plant), {len(plants) - len(still)}'
+            ' do not (saturation)')
 
 
 def section_two_link(rep: Report, config: Path) -> None:

@@ -292,3 +292,19 @@ def test_command_limit_clips_the_commands_and_changes_nothing_applied():
     assert np.max(np.abs(clipped.command)) == 50.0
     assert np.array_equal(clipped.x, free.x) and np.array_equal(clipped.applied, free.applied)
     assert np.array_equal(clipped.command, np.clip(free.command, -50.0, 50.0))
+
+
+def test_divergence_split_tells_an_unstable_loop_from_saturation():
+    """check_issue3's split of the diverged plants under robust.yaml (both diverge with the
+    limit): corner++------ (heavy, soft, light rotors) diverges also without any torque limit,
+    random#15 only with it. 4 s runs: both have diverged by then."""
+    from rlfj_sim.check_issue3 import corner_plants, random_plants, unlimited_split
+    pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=4.0)
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    box = bnd.Box.from_params(cp)
+    named = dict((n, (n, p, s)) for n, p, s in random_plants(pp, 20, 3, box)
+                 + corner_plants(pp, box))
+    unstable = unlimited_split(pp, cp, [named['corner++------']], 2)
+    saturated = unlimited_split(pp, cp, [named['random#15']], 2)
+    assert ': 1 diverge still' in unstable, unstable
+    assert ': 0 diverge still' in saturated and '1 do not (saturation)' in saturated, saturated

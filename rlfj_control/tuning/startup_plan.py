@@ -2,6 +2,7 @@
 
     python -m rlfj_control.tuning.startup_plan [--config config/robust.yaml] [--knots 40]
            [--limit-Nm 44] [--late-limit-Nm 30] [--tail-rad 0.01] [--plants 100] [--seed 101]
+           [--compare | --oracle]
 
 What the plan must do (rlfj_control.core.startup): the plant starts at zero windup, falling; the
 law tracks q_d' = q_d - e_s, and along q_d' the rotor torques are fixed by the plant (inverse
@@ -234,6 +235,44 @@ def compare(pp: dict, cp: dict, knots: int, psi_s: float) -> None:
         print(f'{label}: peak rotor torque [N m] of {len(peak)} plants: {counts}')
 
 
+def _own_plan_run(job) -> tuple:
+    """One plant of :func:`oracle`: its own plan, then both scenarios under it."""
+    from rlfj_sim.check_issue3 import pair
+    name, pp, cp, plant, knots, limit, late_limit, tail = job
+    prob = Problem(pp, cp, [plant], knots)
+    snap = design(prob, knots, limit, late_limit, tail, log=lambda *a: None)
+    peak = float(np.abs(prob.torques(snap)[0]).max())
+    both, fail = pair(dict(plant), dict(cp, startup_snap=[float(v) for v in snap]))
+    return name, peak, both, fail
+
+
+def oracle(pp: dict, cp: dict, args) -> None:
+    """Would a start-up made for the plant rescue the plants the config fails? Each failing
+    plant of check_issue3's set gets the plan the LP makes for it alone (the limits and tail of
+    the command line); then both scenarios run under that plan. An upper bound on what any
+    plant-adaptive plan of this family could do with the config's loop."""
+    from multiprocessing import Pool
+
+    from rlfj_sim.check_issue3 import batch_pairs, corner_plants, meets_figures, random_plants
+    box = Box.from_params(cp)
+    plants = random_plants(pp, 20, 3, box) + corner_plants(pp, box)
+    t0 = time.perf_counter()
+    failing = [r[0] for r in batch_pairs(pp, cp, plants, 2) if not meets_figures(r[1], r[2])]
+    jobs = [(name, pp, cp, p, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
+            for name, p, _ in plants if name in failing]
+    with Pool(2) as pool:
+        rows = pool.map(_own_plan_run, jobs)
+    for name, peak, both, fail in rows:
+        print(f'  {name:16s} own plan peak {peak:6.1f} N m: '
+              f"{'meets' if meets_figures(both, fail) else 'fails'} the figures (both "
+              f"{both['max_e_1_10']:.3g}, fail {fail['max_e_4_10']:.3g} rad)")
+    within = [r for r in rows if r[1] <= 50.0]
+    print(f'{len(rows)} plants fail with the shared plan; their own plan stays within 50 N m on '
+          f'{len(within)}; with it {sum(meets_figures(r[2], r[3]) for r in rows)} meet every '
+          f'figure ({sum(meets_figures(r[2], r[3]) for r in within)} of those within 50 N m) '
+          f'({time.perf_counter() - t0:.0f} s)')
+
+
 def main(argv=None) -> int:
     from rlfj_sim.check_issue3 import load
     ap = argparse.ArgumentParser(prog='startup_plan', description=__doc__.splitlines()[0])
@@ -249,10 +288,16 @@ def main(argv=None) -> int:
                     help="no design: peak torques along the config's plan and along psi at "
                          "--psi-s on check_issue3's plants (seed 3 and the corners)")
     ap.add_argument('--psi-s', type=float, default=1.0)
+    ap.add_argument('--oracle', action='store_true',
+                    help="no design: each plant of check_issue3's set that the config fails "
+                         'gets the plan made for it alone, then runs under it (about 6 min)')
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
     if args.compare:
         compare(pp, cp, args.knots, args.psi_s)
+        return 0
+    if args.oracle:
+        oracle(pp, cp, args)
         return 0
     t0 = time.perf_counter()
     prob = Problem(pp, cp, design_plants(pp, Box.from_params(cp), args.plants, args.seed),
