@@ -13,6 +13,7 @@ Sections (each can be chosen with ``--only``):
   offline run) over the 2 cores; the worst plant named. Plants that diverge run again
   without any torque limit: the line after the divergence check says how many diverge still
   (the loop is unstable on them) and how many do not (saturation is the cause).
+  ``--true-model`` also runs the failing plants with the true plant as the controller's model.
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 * ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
@@ -192,7 +193,8 @@ def section_nominal(rep: Report, config: Path) -> None:
 
 
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
-                   workers: int, verbose: bool = True) -> tuple[str, Mapping] | None:
+                   workers: int, verbose: bool = True,
+                   true_model: bool = False) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
     box = Box.from_params(cp)
     print(f'\n== robust: {config.name} on {count} random plants (seed {seed})'
@@ -215,6 +217,8 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     good = [r[0] for r in results if meets_figures(r[1], r[2])]
     print(f'  plants meeting every robustness figure: {len(good)} of {len(results)} '
           f"({sum(g.startswith('random') for g in good)} of {count} random)")
+    if true_model and len(good) < len(results):
+        print(f"  {true_model_split(cp, [p for p in plants if p[0] not in good], workers)}")
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
     if div:
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
@@ -257,6 +261,23 @@ def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
     return (f'of the {len(plants)} diverged, without any torque limit (plant or command clip): '
             f'{len(still)} diverge still (loop unstable on the plant), {len(plants) - len(still)}'
             ' do not (saturation)')
+
+
+def _true_model_pair(job) -> bool:
+    plant, cp = job
+    return meets_figures(*pair(dict(plant), dict(cp, **{k: plant[k] for k in UNCERTAIN})))
+
+
+def true_model_split(cp: Mapping, plants, workers: int) -> str:
+    """Is model uncertainty what fails the plants? Run them with the controller's model set to
+    the true plant (its uncertain parameters; the bounds stay relative, around them): one that
+    then meets every figure fails through what the controller does not know, one that does
+    not fails through its gains, its start-up or the actuators' torque."""
+    from multiprocessing import Pool
+    with Pool(workers) as pool:
+        ok = pool.map(_true_model_pair, [(p, cp) for _, p, _ in plants])
+    return (f'of the {len(plants)} failing, with the true plant as the controller\'s model: '
+            f'{sum(ok)} meet every figure, {len(ok) - sum(ok)} fail still')
 
 
 def section_two_link(rep: Report, config: Path) -> None:
@@ -315,6 +336,9 @@ def main(argv=None) -> int:
     ap.add_argument('--seed', type=int, default=3)
     ap.add_argument('--no-corners', action='store_true')
     ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--true-model', action='store_true',
+                    help="robust section: run the failing plants again with the true plant as "
+                         "the controller's model (about 5 s per plant)")
     args = ap.parse_args(argv)
     only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline', 'ros'))
     rcfg = args.robust_config or args.config
@@ -326,7 +350,7 @@ def main(argv=None) -> int:
     if only & {'robust', 'baseline'}:
         if 'robust' in only:
             worst = section_robust(rep, rcfg, args.plants, args.seed, not args.no_corners,
-                                   args.workers)
+                                   args.workers, true_model=args.true_model)
         else:
             worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
     if 'two_link' in only:

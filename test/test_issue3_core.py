@@ -308,3 +308,17 @@ def test_divergence_split_tells_an_unstable_loop_from_saturation():
     saturated = unlimited_split(pp, cp, [named['random#15']], 2)
     assert ': 1 diverge still' in unstable, unstable
     assert ': 0 diverge still' in saturated and '1 do not (saturation)' in saturated, saturated
+
+
+def test_true_model_split_reruns_with_the_plant_as_the_model():
+    """check_issue3 --true-model: corner++------ (heavy link, light rotors, soft springs), which
+    robust.yaml fails, meets every figure with its own parameters as the model; corner++++----
+    (heavy link and rotors, soft springs) fails still: its failure is not the model's."""
+    from rlfj_sim.check_issue3 import corner_plants, true_model_split
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    corners = [c for c in corner_plants(pp, bnd.Box.from_params(cp))
+               if c[0] in ('corner++------', 'corner++++----')]
+    text = true_model_split(cp, corners, 2)
+    assert text.endswith('with the true plant as the controller\'s model: 1 meet every figure, '
+                         '1 fail still'), text
