@@ -224,11 +224,12 @@ def compare(pp: dict, cp: dict, knots: int, psi_s: float) -> None:
     plants = [pp] + [p for _, p, _ in random_plants(pp, 20, 3, box) + corner_plants(pp, box)]
     prob = Problem(pp, cp, plants, len(cp['startup_snap']))
     snap = SnapPlan(cp['startup_snap']).snap
-    t = prob.t
-    psi = [np.where(t < psi_s, v, 0.0) for v in times_psi(2, t, psi_s)]
+    psi_prob = Problem(pp, dict(cp, startup_s=psi_s), plants, len(snap))  # its j0 part, grid
+    psi = times_psi(2, psi_prob.t, psi_s)
     bins = (0.0, 45.0, 50.0, 55.0, math.inf)
     for label, U in ((f"snap plan, startup_s {cp['startup_s']:g} s", prob.torques(snap)[0]),
-                     (f'psi plan, startup_s {psi_s:g} s', prob.torques(snap, a0_part=psi)[0])):
+                     (f'psi plan, startup_s {psi_s:g} s',
+                      psi_prob.torques(snap, a0_part=psi)[0])):
         peak = np.abs(U).max(axis=(1, 2))
         counts = ', '.join(f'{int(np.sum((peak >= lo) & (peak < hi)))} in [{lo:g}, {hi:g})'
                            for lo, hi in zip(bins, bins[1:]))
