@@ -22,8 +22,10 @@ plant's own (:class:`~rlfj_sim.plant.Plant`'s model with gravity off), discretis
 :func:`achievable_start` brackets P* from above: an input that does it, found by sequential
 linear programming with gravity linearised, then checked by driving the plant itself open loop.
 
-``python -m rlfj_sim.startup_bound [--config config/robust.yaml]`` prints both for the nominal
-plant, the 20 seeded plants and the 256 corners of check_issue3's robustness section.
+``python -m rlfj_sim.startup_bound [--config config/robust.yaml] [--windup-gap RAD]`` prints
+both for the nominal plant, the 20 seeded plants and the 256 corners of check_issue3's
+robustness section; ``--windup-gap 0`` asks the same of inputs that keep both windups equal,
+as the paper's cascade does (eta_i = 1/2 u_L - z_i -> 0, (3.7)).
 """
 from __future__ import annotations
 
@@ -58,26 +60,31 @@ def _linear_part(pp: Mapping) -> tuple[np.ndarray, np.ndarray]:
 
 def peak_torque_bound(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 1.0,
                       t_end: float = 1.3, dt: float = 0.01,
-                      q_range: tuple[float, float] | None = None) -> float:
+                      q_range: tuple[float, float] | None = None,
+                      windup_gap: float | None = None) -> float:
     """Lower bound P* [N m] on max_t |u_mi(t)| of any input on [0, t_end] that keeps
     |q(t) - q_d(t)| <= tol [rad] on [t_on, t_end] (q_d of the controller parameters ``cp``)
     from the plant's initial state (q0, dq0 and rotors at zero windup), for a single-link plant
     (gravity convention 'sin'); inf if no input does. q_range (default [pi/2 - 0.6, pi/2 +
-    1.2] rad): the positions the link may take, inside [0, pi]."""
-    res, _ = _program(pp, cp, tol, t_on, t_end, dt, q_range)
+    1.2] rad): the positions the link may take, inside [0, pi]. windup_gap [rad]: also keep
+    |z_1 - z_2| <= windup_gap at every step, the windups the paper's cascade makes equal, each
+    1/2 u_L (3.7) (None: free)."""
+    res, _ = _program(pp, cp, tol, t_on, t_end, dt, q_range, windup_gap=windup_gap)
     return float('inf') if res is None else float(res.fun)
 
 
 def achievable_start(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 1.0,
-                     t_end: float = 1.3, dt: float = 0.01, iterations: int = 12
-                     ) -> tuple[float, float, np.ndarray]:
+                     t_end: float = 1.3, dt: float = 0.01, iterations: int = 12,
+                     windup_gap: float | None = None) -> tuple[float, float, np.ndarray]:
     """An input that does it: (peak [N m], max |e_L| on [t_on, t_end] [rad], u (N, 2)) of
     the piecewise-constant rotor torques u (held over ``dt``) found by sequential linear
     programming (gravity linearised about the previous iterate, 9 tenths of ``tol`` asked)
     and then checked on the plant itself: :class:`~rlfj_sim.plant.Plant` (RK4 at its dt, the
     true m g L sin q, the disturbances) driven open loop by u. The peak is an upper bound on
-    what the best controller needs, if the max |e_L| returned is <= tol."""
-    res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None)     # start: the relaxation
+    what the best controller needs, if the max |e_L| returned is <= tol. windup_gap: as in
+    :func:`peak_torque_bound`."""
+    res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None,      # start: the relaxation
+                        windup_gap=windup_gap)
     if res is None:
         raise RuntimeError('startup_bound: no input keeps the link on q_d (relaxation '
                            'infeasible)')
@@ -85,7 +92,8 @@ def achievable_start(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 
     around = 0.5 * (q[:-1] + q[1:])
     u = None
     for _ in range(iterations):
-        res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None, around=around)
+        res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None, around=around,
+                            windup_gap=windup_gap)
         if res is None:
             raise RuntimeError('startup_bound: no input found (the linearised program is '
                                'infeasible)')
@@ -116,11 +124,11 @@ def _open_loop(pp, cp, u, dt, t_on, t_end) -> tuple[float, float]:
     return float(np.max(np.abs(u))), err
 
 
-def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None):
+def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None):
     """The linear program: minimise P over x_0..x_N, u1, u2, g (N each), P. Gravity g over
     each interval: between the chord and tangents of sin on q_range (a relaxation), or, with
     ``around`` (N,), m g L sin linearised about those mid positions (one SLP step, within a
-    trust region of 0.1 rad). Returns (scipy result or None if infeasible, (nx, iu1, iu2,
+    trust region of 0.1 rad). ``windup_gap``: |z_1 - z_2| <= it at every step. Returns (scipy result or None if infeasible, (nx, iu1, iu2,
     ig, iP))."""
     from scipy.linalg import expm
     from scipy.optimize import linprog
@@ -186,6 +194,10 @@ def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None):
     for k in range(N + 1):
         rows += [{6 * k: 1.0}, {6 * k: -1.0}]
         rhs += [hi, -lo]
+        if windup_gap is not None:      # z_1 - z_2 = q_m1 - q_m2 - (1/gamma_1 - 1/gamma_2) q
+            gap = {6 * k + 2: 1.0, 6 * k + 4: -1.0, 6 * k: 1.0 / gam[1] - 1.0 / gam[0]}
+            rows += [gap, {j: -c for j, c in gap.items()}]
+            rhs += [windup_gap, windup_gap]
         if t[k] >= t_on - 1e-9:
             q_d = float(q_ref(t[k])[0][0])               # (5.2)
             rows += [{6 * k: 1.0}, {6 * k: -1.0}]
@@ -219,6 +231,9 @@ def main(argv=None) -> int:
     ap.add_argument('--plants', type=int, default=20)
     ap.add_argument('--seed', type=int, default=3)
     ap.add_argument('--no-corners', action='store_true')
+    ap.add_argument('--windup-gap', type=float, default=None, metavar='RAD',
+                    help='also keep |z_1 - z_2| <= RAD (0: the equal windups of the paper\'s '
+                         'cascade, (3.7)); default: windups free')
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
     limit = min(pp['torque_limit_Nm'])
@@ -227,13 +242,14 @@ def main(argv=None) -> int:
         + ([] if args.no_corners else corner_plants(pp, box))
     t0 = time.perf_counter()
     rows = []
+    gap = args.windup_gap
     print(f'peak rotor torque to keep |e_L| <= {args.tol:g} rad on [1, 1.3] s from the '
           'initial state: lower bound (any input) and an input that does it (checked on the '
-          'plant)')
+          'plant)' + ('' if gap is None else f'; windups within {gap:g} rad of each other'))
     for name, p, _ in plants:
         try:
-            low = peak_torque_bound(p, cp, args.tol)
-            high, err, _ = achievable_start(p, cp, args.tol)
+            low = peak_torque_bound(p, cp, args.tol, windup_gap=gap)
+            high, err, _ = achievable_start(p, cp, args.tol, windup_gap=gap)
         except ValueError as exc:
             print(exc, file=sys.stderr)
             return 2

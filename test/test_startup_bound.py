@@ -56,3 +56,24 @@ def test_an_input_found_does_it_on_the_plant_and_needs_at_least_the_bound(tuned)
     assert err <= 2e-2                       # checked on the Plant, open loop
     assert u.shape == (130, 2) and peak == np.max(np.abs(u))
     assert peak_torque_bound(pp, cp) <= peak < 50.0
+
+
+def test_equal_windups_cost_torque_on_unequal_rotors_only():
+    """--windup-gap 0 (z_1 = z_2, as the paper's cascade makes them): on corner+++-+--- (rotor
+    inertias 1.5 and 0.5 kg m^2) the bound and the input found grow; on corner++++++-- (both
+    actuators alike) the bound is the same with and without, as it must be by symmetry."""
+    from rlfj_control.core.bounds import Box
+    from rlfj_sim.check_issue3 import corner_plants
+    from rlfj_sim.startup_bound import achievable_start
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    named = dict((n, p) for n, p, _ in corner_plants(pp, Box.from_params(cp)))
+    unequal, alike = named['corner+++-+---'], named['corner++++++--']
+    free, equal = (peak_torque_bound(unequal, cp, windup_gap=g) for g in (None, 0.0))
+    assert math.isfinite(equal) and equal > free + 10.0, (free, equal)
+    assert peak_torque_bound(alike, cp, windup_gap=0.0) == pytest.approx(
+        peak_torque_bound(alike, cp), rel=1e-6)
+    (peak_free, err_free, _), (peak_equal, err_equal, _) = (
+        achievable_start(unequal, cp, windup_gap=g) for g in (None, 0.0))
+    assert err_free <= 2e-2 and err_equal <= 2e-2
+    assert peak_equal > 1.5 * peak_free, (peak_free, peak_equal)
