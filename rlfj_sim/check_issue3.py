@@ -211,9 +211,7 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
         for name, b, f in results:
             print(f'    {name:16s} both {b["max_e_1_10"]:10.4g}  fail {f["max_e_4_10"]:10.4g} rad'
                   f'  last at limit {max(b["last_at_limit_s"], f["last_at_limit_s"]):6.3g} s')
-    div = [r[0] for r in results if not (r[1]['finite'] and r[2]['finite']
-                                          and r[1]['max_e_1_10'] < DIVERGED
-                                          and r[2]['max_e_1_10'] < DIVERGED)]
+    div = [r[0] for r in results if diverged(r[1], r[2])]
     good = [r[0] for r in results if meets_figures(r[1], r[2])]
     print(f'  plants meeting every robustness figure: {len(good)} of {len(results)} '
           f"({sum(g.startswith('random') for g in good)} of {count} random)")
@@ -249,15 +247,19 @@ def meets_figures(both: Mapping, fail: Mapping) -> bool:
                 and max(both['last_at_limit_s'], fail['last_at_limit_s']) < 1.0)
 
 
+def diverged(both: Mapping, fail: Mapping) -> bool:
+    """A run of either scenario is not finite or leaves q_d by DIVERGED after 1 s."""
+    return not (both['finite'] and fail['finite'] and both['max_e_1_10'] < DIVERGED
+                and fail['max_e_1_10'] < DIVERGED)
+
+
 def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
     """Why the diverged plants diverge: run them again with neither the plant's torque limit
     nor the controller's command clip. A plant that diverges then too has a closed loop that is
     unstable on it (the gains' doing); one that does not diverges through saturation."""
     free = dict(pp, torque_limit_Nm=[1e9] * len(pp['torque_limit_Nm']))
     still = [r[0] for r in batch_pairs(free, dict(cp, command_limit_Nm=[0.0, 0.0]), plants,
-                                       workers)
-             if not (r[1]['finite'] and r[2]['finite'] and r[1]['max_e_1_10'] < DIVERGED
-                     and r[2]['max_e_1_10'] < DIVERGED)]
+                                       workers) if diverged(r[1], r[2])]
     return (f'of the {len(plants)} diverged, without any torque limit (plant or command clip): '
             f'{len(still)} diverge still (loop unstable on the plant), {len(plants) - len(still)}'
             ' do not (saturation)')
