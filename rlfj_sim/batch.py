@@ -64,19 +64,27 @@ def gains_of_rows(rows: np.ndarray) -> Gains:
                  eps_L=c[..., 6], eps_eta=c[..., 7:9], eps_pi=c[..., 9:11])
 
 
-def sample_plants(n_joints: int, count: int, seed: int, box: Box) -> np.ndarray:
-    """Scales (count, 8, n) of :data:`~rlfj_control.core.params.UNCERTAIN` (axis 1): plant 0
-    is nominal (all 1), the others are drawn uniformly and independently in
-    [1 - u_k, 1 + u_k] of the box with ``numpy.random.default_rng(seed)`` (a parameter the box
-    takes as known, u_k = 0, stays at 1)."""
-    if count < 1:
-        raise ValueError(f'plants: need at least 1, got {count}')
+def draw_scales(n_joints: int, count: int, seed: int, box: Box) -> np.ndarray:
+    """Scales (count, 8, n) of :data:`~rlfj_control.core.params.UNCERTAIN` (axis 1), each
+    drawn uniformly and independently in [1 - u_k, 1 + u_k] of the box with
+    ``numpy.random.default_rng(seed)``, in the order plant, parameter, joint (a parameter the
+    box takes as known, u_k = 0, is drawn all the same and stays at 1, so the others do not
+    depend on which are known). The one random stream of the project's plants:
+    :func:`sample_plants` and ``rlfj_sim.check_issue3.random_plants`` take theirs from it."""
     u = np.asarray(box.u, float)
     if np.any(u < 0.0) or np.any(u >= 1.0):
         raise ValueError(f'plants: every relative bound must be in [0, 1), got {box.u}')
     rng = np.random.default_rng(seed)
     u = u[:, None]
-    scales = rng.uniform(1.0 - u, 1.0 + u, size=(count, len(UNCERTAIN), n_joints))
+    return rng.uniform(1.0 - u, 1.0 + u, size=(count, len(UNCERTAIN), n_joints))
+
+
+def sample_plants(n_joints: int, count: int, seed: int, box: Box) -> np.ndarray:
+    """Scales (count, 8, n) of :data:`~rlfj_control.core.params.UNCERTAIN` (axis 1): plant 0
+    is nominal (all 1), the others are those of :func:`draw_scales`."""
+    if count < 1:
+        raise ValueError(f'plants: need at least 1, got {count}')
+    scales = draw_scales(n_joints, count, seed, box)
     scales[0] = 1.0
     return scales
 

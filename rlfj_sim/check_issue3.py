@@ -40,7 +40,7 @@ from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
 from rlfj_control.core.params import UNCERTAIN
-from rlfj_sim.batch import gain_row, simulate_batch
+from rlfj_sim.batch import draw_scales, gain_row, simulate_batch
 from rlfj_sim.offline import Trace, paper_failure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -102,16 +102,15 @@ def pair(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
 
 # --- plants -------------------------------------------------------------------------------------
 def random_plants(pp: Mapping, count: int, seed: int, box: Box):
-    """``count`` plants drawn uniformly in the box (seeded); a parameter it takes as known keeps
-    its nominal value (the draw is made all the same, so the other draws do not depend on it)."""
-    rng = np.random.default_rng(seed)
+    """``count`` plants drawn uniformly in the box (seeded; the draws of
+    :func:`rlfj_sim.batch.draw_scales`), named random#00, random#01, ...; a parameter the box
+    takes as known keeps its nominal value."""
+    scales = draw_scales(len(pp['joints']), count, seed, box)
     out = []
     for k in range(count):
         p = dict(pp)
         scale = {}
-        for name in UNCERTAIN:
-            u = box.rel(name)
-            f = rng.uniform(1 - u, 1 + u, size=len(p[name]))
+        for name, f in zip(UNCERTAIN, scales[k]):
             p[name] = [v * s for v, s in zip(pp[name], f)]
             scale[name] = [float(s) for s in f]
         out.append((f'random#{k:02d}', p, scale))

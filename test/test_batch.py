@@ -117,3 +117,27 @@ def test_candidates_split_over_two_processes_give_the_same_figures():
         assert np.array_equal(one[key][:1], by_plant[key], equal_nan=True), key
     assert seen == list(range(4101))         # progress: every sample once, in order
     assert np.all(np.isfinite(one['rms_um1_4_10']))
+
+
+def test_check_issue3_and_the_tuner_draw_their_plants_from_one_stream():
+    """random_plants (check_issue3) and sample_plants (tune) both take draw_scales: the same
+    seed gives the same plants, but for sample_plants' nominal plant 0; a parameter the box
+    takes as known stays at 1 without shifting the draws of the others."""
+    from rlfj_sim.batch import draw_scales
+    from rlfj_sim.check_issue3 import random_plants
+    pp = node_params(CONFIG / 'two_link.yaml', 'plant')
+    box = Box.of(0.5)
+    named = random_plants(pp, 5, 9, box)
+    drawn = np.array([[scale[name] for name in UNCERTAIN] for _, _, scale in named])
+    assert np.array_equal(drawn, draw_scales(2, 5, 9, box))
+    sampled = sample_plants(2, 5, 9, box)
+    assert np.all(sampled[0] == 1.0) and np.array_equal(sampled[1:], drawn[1:])
+    for (_, p, scale) in named:
+        assert p['K1_Nm_per_rad'] == [v * s for v, s in zip(pp['K1_Nm_per_rad'],
+                                                            scale['K1_Nm_per_rad'])]
+    known = Box.of(0.5, [n for n in UNCERTAIN if n != 'link_length_m'])
+    partly = draw_scales(2, 5, 9, known)
+    i = UNCERTAIN.index('link_length_m')
+    assert np.all(partly[:, i] == 1.0)
+    others = [k for k in range(len(UNCERTAIN)) if k != i]
+    assert np.array_equal(partly[:, others], drawn[:, others])
