@@ -13,6 +13,7 @@ batch of none: :mod:`rlfj_sim.batch` sweeps candidates x plants through the same
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Mapping
@@ -105,6 +106,20 @@ def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
     return bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
 
 
+@functools.lru_cache(maxsize=None)
+def _stencil_steps(n: int, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The stencil of :func:`_derivative_stencil` as signs: along the state velocity (m,)
+    (0, +1, -1, 0, ...), and in dq_j (m, n) (+/-1 in rows 3 + 2j, 4 + 2j)."""
+    m = 3 + 2 * n if with_jacobian else 3
+    along = np.zeros(m)
+    along[1], along[2] = 1.0, -1.0
+    in_dq = np.zeros((m, n))
+    for j in range(n if with_jacobian else 0):
+        in_dq[3 + 2 * j, j], in_dq[4 + 2 * j, j] = 1.0, -1.0
+    along.flags.writeable = in_dq.flags.writeable = False
+    return along, in_dq
+
+
 def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
     """Points (T, Q, DQ) for central differences of a function of (t, q, dq).
 
@@ -116,23 +131,14 @@ def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
     q_d(T) is evaluated once per stencil point, not once per batch element.
     """
     n = q.shape[-1]
-    m = 3 + 2 * n if with_jacobian else 3
-    T = np.empty((m,) + (t.shape if np.ndim(t) == q.ndim else (1,) * q.ndim))
-    Q = np.empty((m, *q.shape))
-    DQ = np.empty((m, *q.shape))
-    T[:] = t
-    Q[:] = q
-    DQ[:] = dq
-    T[1] += h
-    T[2] -= h
-    Q[1] += h * dq
-    Q[2] -= h * dq
-    DQ[1] += h * ddq
-    DQ[2] -= h * ddq
+    steps = _stencil_steps(n, with_jacobian)                             # (m,), (m, n)
+    m = len(steps[0])
+    T = t + h * steps[0].reshape((m,) + (1,) * max(np.ndim(t), q.ndim))
+    lead = (m,) + (1,) * q.ndim
+    Q = q + h * steps[0].reshape(lead) * dq
+    DQ = dq + h * steps[0].reshape(lead) * ddq
     if with_jacobian:
-        for j in range(n):
-            DQ[3 + 2 * j, ..., j] += d
-            DQ[4 + 2 * j, ..., j] -= d
+        DQ = DQ + d * steps[1].reshape((m,) + (1,) * (q.ndim - 1) + (n,))
     return T, Q, DQ
 
 
