@@ -57,8 +57,7 @@ def main(argv=None) -> int:
 
     if args.role == 'echo':
         pub = node.create_publisher(MotorCommand, PONG, STREAM_QOS)
-
-        state_pub = node.create_publisher(ControllerState, STATE, STREAM_QOS)
+        state_pub = node.create_publisher(ControllerState, STATE, STREAM_QOS) if system else None
         halves: dict = {PING: {}, MOTORS: {}}
 
         def answer(msg: JointState) -> None:
@@ -94,8 +93,9 @@ def main(argv=None) -> int:
                                  STREAM_QOS)
     else:
         pub = node.create_publisher(JointState, PING, STREAM_QOS)
-        motor_pub = node.create_publisher(JointState, MOTORS, STREAM_QOS)
-        clock_pub = node.create_publisher(Clock, CLOCK, STREAM_QOS)
+        if system:
+            motor_pub = node.create_publisher(JointState, MOTORS, STREAM_QOS)
+            clock_pub = node.create_publisher(Clock, CLOCK, STREAM_QOS)
         stop_pub = node.create_publisher(JointState, PING + '_stop', STREAM_QOS)
         total = int(round(args.seconds * args.rate_hz)) if args.mode == 'rate' else None
         sent_at = {}
