@@ -84,7 +84,7 @@ def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
         rho_e = np.maximum(rho_e, out.rho_eta)
         rho_p = np.maximum(rho_p, out.rho_pi)
     cap = list(p.get('robust_slope_max', [0.0, 0.0, 0.0])) \
-        if p['derivative_mode'] == 'model' else [0.0, 0.0, 0.0]
+        if p['derivative_mode'] in ('model', 'corrected') else [0.0, 0.0, 0.0]
 
     def slope(rho, eps, c):
         s = rho * rho / eps
