@@ -192,14 +192,17 @@ def section_nominal(rep: Report, config: Path) -> None:
 
 
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
-                   workers: int, verbose: bool = True,
-                   true_model: bool = False) -> tuple[str, Mapping] | None:
+                   workers: int, verbose: bool = True, true_model: bool = False,
+                   limit: bool = True) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
+    if not limit:
+        pp, cp = without_torque_limit(pp, cp)
     box = Box.from_params(cp)
     print(f'\n== robust: {config.name} on {count} random plants (seed {seed})'
           + (f' + the {2 ** len(box.uncertain())} corners of the box' if corners else '')
           + f', {workers} processes; uncertain +/-{cp["uncertainty"]:g}: '
-          + ', '.join(box.uncertain()))
+          + ', '.join(box.uncertain())
+          + ('' if limit else '; WITHOUT any torque limit (plant or command clip)'))
     plants = random_plants(pp, count, seed, box) + (corner_plants(pp, box) if corners else [])
     t0 = time.perf_counter()
     results = batch_pairs(pp, cp, plants, workers)
@@ -217,7 +220,7 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     if true_model and len(good) < len(results):
         print(f"  {true_model_split(cp, [p for p in plants if p[0] not in good], workers)}")
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
-    if div:
+    if div and limit:
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
@@ -252,13 +255,19 @@ def diverged(both: Mapping, fail: Mapping) -> bool:
                 and fail['max_e_1_10'] < DIVERGED)
 
 
+def without_torque_limit(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
+    """The plant and controller parameters with neither the plant's torque limit (1e9 N m) nor
+    the controller's command clip (0: none)."""
+    return (dict(pp, torque_limit_Nm=[1e9] * len(pp['torque_limit_Nm'])),
+            dict(cp, command_limit_Nm=[0.0] * len(cp['command_limit_Nm'])))
+
+
 def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
     """Why the diverged plants diverge: run them again with neither the plant's torque limit
     nor the controller's command clip. A plant that diverges then too has a closed loop that is
     unstable on it (the gains' doing); one that does not diverges through saturation."""
-    free = dict(pp, torque_limit_Nm=[1e9] * len(pp['torque_limit_Nm']))
-    still = [r[0] for r in batch_pairs(free, dict(cp, command_limit_Nm=[0.0, 0.0]), plants,
-                                       workers) if diverged(r[1], r[2])]
+    still = [r[0] for r in batch_pairs(*without_torque_limit(pp, cp), plants, workers)
+             if diverged(r[1], r[2])]
     return (f'of the {len(plants)} diverged, without any torque limit (plant or command clip): '
             f'{len(still)} diverge still (loop unstable on the plant), {len(plants) - len(still)}'
             ' do not (saturation)')
@@ -340,6 +349,9 @@ def main(argv=None) -> int:
     ap.add_argument('--true-model', action='store_true',
                     help="robust section: run the failing plants again with the true plant as "
                          "the controller's model (about 5 s per plant)")
+    ap.add_argument('--no-torque-limit', action='store_true',
+                    help='robust section: every plant without any torque limit (plant limit and '
+                         'command clip off): does the closed loop itself stay stable on it?')
     args = ap.parse_args(argv)
     only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline', 'ros'))
     rcfg = args.robust_config or args.config
@@ -351,7 +363,8 @@ def main(argv=None) -> int:
     if only & {'robust', 'baseline'}:
         if 'robust' in only:
             worst = section_robust(rep, rcfg, args.plants, args.seed, not args.no_corners,
-                                   args.workers, true_model=args.true_model)
+                                   args.workers, true_model=args.true_model,
+                                   limit=not args.no_torque_limit)
         else:
             worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
     if 'two_link' in only:

@@ -322,3 +322,14 @@ def test_true_model_split_reruns_with_the_plant_as_the_model():
     text = true_model_split(cp, corners, 2)
     assert text.endswith('with the true plant as the controller\'s model: 1 meet every figure, '
                          '1 fail still'), text
+
+
+def test_check_without_torque_limit_runs_every_plant_unclipped(capsys):
+    """check_issue3 --no-torque-limit: the robust section's plants run with neither the plant's
+    limit nor the command clip (random#00 of seed 3 then tracks: the check passes)."""
+    from rlfj_sim.check_issue3 import main
+    code = main(['--only', 'robust', '--robust-config', str(CONFIG / 'robust.yaml'),
+                 '--plants', '1', '--no-corners', '--no-torque-limit'])
+    out = capsys.readouterr().out
+    assert 'WITHOUT any torque limit (plant or command clip)' in out
+    assert 'diverge still' not in out and code == 0, out
