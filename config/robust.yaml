@@ -1,15 +1,17 @@
 # A second configuration that trades nominal margin for robustness over the +/-50 % box
 # (issue 3): config/tuned.yaml with derivative_mode 'corrected' (the measured link-acceleration
 # residual fed forward at the link level, the start-up planned at the second sample from the
-# measured acceleration), a low link-level slope d u_L / d dq = (k_L gamma_2 + 2 cap_L) /
-# k_bar_TL = (5 x 1.6875 + 2 x 1) / 10 = 1.04 rad per rad/s (tuned.yaml: 28.6; the torque's
-# sensitivity to the model's link acceleration (3.42) drops from -2625 to -203 N m per
-# rad/s^2), inner gains 30 / 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 300 /s,
-# the stiffness that carries a failed actuator's share), and a start-up plan of 1.3 s whose snap
-# profile an LP chose over the box (startup_shape snap, the default startup_snap of
-# rlfj_control.tuning.startup_plan): 225 of check_issue3's 276 plants pass, against 197 with the
-# psi start-up of 1 s; nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01
-# rad after 1 s) instead of tuned.yaml's 1.1e-4. docs/design.md section 4.
+# measured acceleration), a low link-level slope S_L = d u_L / d dq = (k_L gamma_2 + 2 cap_L) /
+# k_bar_TL = (3 x 1.6875 + 2 x 0.5) / 10 = 0.61 rad per rad/s (tuned.yaml: 28.6), alpha 40 /s,
+# inner gains 30 / 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 130 /s, the stiffness
+# that carries a failed actuator's share), and a start-up plan of 1.3 s whose snap profile an LP
+# chose over the box (startup_shape snap, the default startup_snap of
+# rlfj_control.tuning.startup_plan). The link gains keep the link loop stable over the whole
+# box: with the earlier k_L 5, cap 1, alpha 25, k_I_L 300 the 32 heaviest-link corners diverged
+# even without any torque limit, now none does (docs/design.md section 4, "The link loop").
+# 227 of check_issue3's 276 plants pass; the 39 that diverge do so through the torque limit.
+# Nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01 rad after 1 s) and
+# 1.1e-2 rad over [4, 10] s after actuator 2 fails, against tuned.yaml's 1.1e-4 and 2.6e-3.
 # Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
 # length, J_i, B_i, K_i). Figures: python -m rlfj_sim.check_issue3 --robust-config config/robust.yaml
 /**:
@@ -53,15 +55,15 @@ controller:
     startup_shape: snap            # its a0 part from the LP-designed snap profile (startup_snap default)
     rate_hz: 1000.0
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
-    alpha_per_s: 25.0              # link stiffness after a failure: 1/2 K_bar_1 S_L alpha
-    k_L: 5.0                       # link slope d u_L / d dq ~ 1.1 rad per rad/s
+    alpha_per_s: 40.0              # r_L = alpha e_L + de_L (3.2) [1/s]
+    k_L: 3.0                       # link slope S_L = (k_L gamma_2 + 2 x 0.5) / 10 = 0.61 rad per rad/s
     k_eta: [30.0, 30.0]
     k_pi: [30.0, 30.0]
-    k_I_L: 300.0                   # u_L += k_I_L int e_L dt after the start-up
+    k_I_L: 130.0                   # u_L += k_I_L int e_L dt after the start-up
     eps_L: 12.0                    # slopes 2 rho_L^2 / eps_L etc. realisable at 1 kHz
     eps_eta: [0.1, 0.1]
     eps_pi: [4.0, 4.0]
-    robust_slope_max: [1.0, 50.0, 50.0]
+    robust_slope_max: [0.5, 50.0, 50.0]
     smooth_norms: true             # required by 'model' (Remark 3.5)
     sigma: 1.0e-2
     uncertainty: 0.5               # +/-50 % on every parameter of uncertain_parameters

@@ -13,6 +13,7 @@ from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_sim.offline import simulate
 
 from conftest import CONFIG
+from test_link_loop import EARLIER_ROBUST_GAINS
 
 RNG = np.random.default_rng(11)
 
@@ -295,12 +296,13 @@ def test_command_limit_clips_the_commands_and_changes_nothing_applied():
 
 
 def test_divergence_split_tells_an_unstable_loop_from_saturation():
-    """check_issue3's split of the diverged plants under robust.yaml (both diverge with the
-    limit): corner++------ (heavy, soft, light rotors) diverges also without any torque limit,
-    random#15 only with it. 4 s runs: both have diverged by then."""
+    """check_issue3's split of the diverged plants: with robust.yaml's earlier link gains
+    (k_I_L = 300 /s; both diverge with the limit), corner++------ (heavy link, soft springs,
+    light rotors) diverges also without any torque limit, random#15 only with it. 4 s runs:
+    both have diverged by then."""
     from rlfj_sim.check_issue3 import corner_plants, random_plants, unlimited_split
     pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=4.0)
-    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    cp = dict(node_params(CONFIG / 'robust.yaml', 'controller'), **EARLIER_ROBUST_GAINS)
     box = bnd.Box.from_params(cp)
     named = dict((n, (n, p, s)) for n, p, s in random_plants(pp, 20, 3, box)
                  + corner_plants(pp, box))
@@ -308,6 +310,29 @@ def test_divergence_split_tells_an_unstable_loop_from_saturation():
     saturated = unlimited_split(pp, cp, [named['random#15']], 2)
     assert ': 1 diverge still' in unstable, unstable
     assert ': 0 diverge still' in saturated and '1 do not (saturation)' in saturated, saturated
+
+
+def test_integral_gain_within_the_link_loop_bound_keeps_the_heavy_corners_stable():
+    """docs/design.md section 4: in 'corrected' mode the link level integrates through the
+    windup loop, and k_I_L against the link slope and alpha bounds the input-gain ratio lambda
+    = (K_bar_T / M) / (K_bar_T_hat / M_hat) the loop stays stable for. Without any torque
+    limit, 10 s: with the earlier gains (k_I_L = 300 /s) corner++------
+    (lambda 0.148) diverges with both actuators and corner++-----+ (actuator 1, K x0.5, left
+    alone after the failure: lambda 0.074) after actuator 2 fails; with robust.yaml's gains
+    both stay within 2e-2 rad with both actuators and within 0.25 rad after the failure (stable
+    but slow there: corner++-----+ 0.18 rad over [4, 10] s, 2.2e-2 over [27, 30] s)."""
+    from rlfj_sim.check_issue3 import batch_pairs, corner_plants, diverged, without_torque_limit
+    pp, cp = without_torque_limit(node_params(CONFIG / 'robust.yaml', 'plant'),
+                                  node_params(CONFIG / 'robust.yaml', 'controller'))
+    corners = [c for c in corner_plants(pp, bnd.Box.from_params(cp))
+               if c[0] in ('corner++------', 'corner++-----+')]
+    high = {r[0]: r for r in batch_pairs(pp, dict(cp, **EARLIER_ROBUST_GAINS), corners, 2)}
+    shipped = {r[0]: r for r in batch_pairs(pp, cp, corners, 2)}
+    assert diverged(*high['corner++------'][1:]), high['corner++------']
+    assert high['corner++-----+'][1]['max_e_1_10'] < 2e-2 and diverged(*high['corner++-----+'][1:])
+    for name, both, fail in shipped.values():
+        assert not diverged(both, fail), name
+        assert both['max_e_1_10'] < 2e-2 and fail['max_e_4_10'] < 0.25, (name, both, fail)
 
 
 def test_true_model_split_reruns_with_the_plant_as_the_model():

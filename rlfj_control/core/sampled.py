@@ -28,6 +28,8 @@ large K_bar), and suggests the epsilon (or cap, or rate) that brings lambda dt t
 trajectory with the nominal windup that holds it (zero tracking errors), so the check needs no
 simulation. For derivative_mode 'zero' it also flags the time-scale inversion the shortcut
 relies on: 1/2 u_L_dot is not in w_eta_i, so the eta loop must be faster than the link loop.
+For derivative_mode 'corrected' on single links it checks the incremental link loop of
+:mod:`.link_loop` over the box's range of link input gains (:func:`corrected_link_loop`).
 """
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ from typing import Mapping
 import numpy as np
 
 from . import bounds as bnd
+from . import link_loop
 from .law import make_law
 from .model import model_from_params
 
@@ -113,6 +116,26 @@ def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
     return out
 
 
+def corrected_link_loop(p: Mapping, rates: Mapping, c: Mapping) -> dict[str, float]:
+    """The figures of :mod:`.link_loop` for a single-link parameter set in 'corrected' mode:
+    S_L, omega, the box's lambda range, the smallest stable lambda with both actuators and after
+    a failure (leak omega / 2: conservative), and the largest k_I_L stable down to the box's
+    lambda / MARGIN. ``rates`` and ``c`` as :func:`level_rates` returns them (``c`` its '_')."""
+    nominal = model_from_params(p)
+    b = bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+    S_L = (p['k_L'] * c['gamma_2'] + 2 * rates['L']['slope']) / c['kbar_TL']
+    omega = min(rates['eta_1']['nominal'], rates['eta_2']['nominal'])
+    M_hat = nominal.links.mass * nominal.links.length ** 2
+    b_hat = float(np.min((nominal.act1.K_bar + nominal.act2.K_bar) / M_hat))
+    lo, hi = link_loop.ratio_range(p, b.kbar_L, b.kbar_U)
+    args = (omega, p['alpha_per_s'], S_L)
+    return dict(S_L=S_L, omega=omega, lambda_min=lo, lambda_max=hi,
+                stable_from=link_loop.smallest_stable_ratio(*args, p['k_I_L'], b_hat),
+                stable_from_failed=link_loop.smallest_stable_ratio(*args, p['k_I_L'], b_hat,
+                                                                   leak=0.5 * omega),
+                k_I_max=link_loop.largest_stable_k_I(lo, *args, b_hat))
+
+
 def sampled_data_warnings(p: Mapping) -> list[str]:
     """Warnings (with a concrete suggestion each) for a validated controller parameter set.
 
@@ -165,6 +188,18 @@ def sampled_data_warnings(p: Mapping) -> list[str]:
                     f'{lam:.4g} /s, lambda dt = {lam * dt:.3g} > {2 * LIMIT:g} at '
                     f'{p["rate_hz"]:g} Hz; suggest a lower link slope S_L (k_L, '
                     f'robust_slope_max[0]) or rate_hz >= {lam / (2 * TARGET):.4g}')
+    if p['derivative_mode'] == 'corrected' and p['model'] == 'single_link':
+        loop = corrected_link_loop(p, rates, c)
+        if loop['lambda_min'] < link_loop.MARGIN * loop['stable_from']:
+            fix = (f"k_I_L <= {loop['k_I_max']:.3g} (from {p['k_I_L']:g}), or a lower link "
+                   if loop['k_I_max'] > 0
+                   else '(no k_I_L >= 0 is enough at this slope) a lower link ')
+            warnings.append(
+                f"link loop of derivative_mode 'corrected' (linearised, both actuators, "
+                f"{link_loop.__name__}): stable for lambda >= {loop['stable_from']:.3g}, and the "
+                f"box reaches lambda = {loop['lambda_min']:.3g} (the link input gain K_bar_T / M "
+                f"over the model's: heavy link, soft springs); suggest {fix}slope S_L = "
+                f"{loop['S_L']:.3g} rad per rad/s (k_L, robust_slope_max[0])")
     if p['derivative_mode'] == 'zero':
         lam_L = rates['L']['nominal']
         for i in (1, 2):
@@ -193,10 +228,19 @@ def main(argv=None) -> int:
     except ParameterError as exc:
         print(f'sampled: {exc}', file=sys.stderr)
         return 2
-    for level, r in level_rates(p).items():
+    rates = level_rates(p)
+    for level, r in rates.items():
         if level != '_':
             print(f"{level:6s} rho {r['rho']:10.4g} slope {r['slope']:10.4g} "
                   f"lambda nominal {r['nominal']:10.4g} /s, worst corner {r['worst']:10.4g} /s")
+    if p['derivative_mode'] == 'corrected' and p['model'] == 'single_link':
+        loop = corrected_link_loop(p, rates, rates['_'])
+        print(f"link loop ('corrected'): S_L {loop['S_L']:.3g} rad per rad/s, omega "
+              f"{loop['omega']:.4g} /s; input-gain ratio lambda over the box "
+              f"[{loop['lambda_min']:.3g}, {loop['lambda_max']:.3g}]; stable from lambda "
+              f"{loop['stable_from']:.3g} (both actuators), {loop['stable_from_failed']:.3g} "
+              f"(actuator 2 failed, conservative); k_I_L <= {loop['k_I_max']:.3g} keeps "
+              f"lambda / {link_loop.MARGIN:g} stable")
     for w in sampled_data_warnings(p):
         print('warning:', w)
     return 0
