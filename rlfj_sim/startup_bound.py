@@ -25,7 +25,9 @@ linear programming with gravity linearised, then checked by driving the plant it
 ``python -m rlfj_sim.startup_bound [--config config/robust.yaml] [--windup-gap RAD]`` prints
 both for the nominal plant, the 20 seeded plants and the 256 corners of check_issue3's
 robustness section; ``--windup-gap 0`` asks the same of inputs that keep both windups equal,
-as the paper's cascade does (eta_i = 1/2 u_L - z_i -> 0, (3.7)).
+as the paper's cascade does (eta_i = 1/2 u_L - z_i -> 0, (3.7)). For a plant the two leave
+undecided (bound <= limit < input found) it adds :func:`tightened_peak_bound`, which assumes
+no position range: above the limit, no input within the limit does it.
 """
 from __future__ import annotations
 
@@ -128,17 +130,65 @@ def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None
     """The linear program: minimise P over x_0..x_N, u1, u2, g (N each), P. Gravity g over
     each interval: between the chord and tangents of sin on q_range (a relaxation), or, with
     ``around`` (N,), m g L sin linearised about those mid positions (one SLP step, within a
-    trust region of 0.1 rad). ``windup_gap``: |z_1 - z_2| <= it at every step. Returns (scipy result or None if infeasible, (nx, iu1, iu2,
-    ig, iP))."""
-    from scipy.linalg import expm
-    from scipy.optimize import linprog
-    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
-            or pp['gravity_convention'] != 'sin':
-        raise ValueError("startup_bound: a single-link plant with gravity_convention 'sin'")
+    trust region of 0.1 rad). ``windup_gap``: |z_1 - z_2| <= it at every step. Returns (scipy
+    result or None if infeasible, (nx, iu1, iu2, ig, iP))."""
     N = int(round(t_end / dt))
     lo, hi = q_range or (np.pi / 2 - 0.6, np.pi / 2 + 1.2)
     if not 0.0 <= lo < hi <= np.pi:
         raise ValueError(f'startup_bound: q_range [{lo}, {hi}] must lie inside [0, pi]')
+    gravity = ('around', around) if around is not None \
+        else ('range', np.full(N, lo), np.full(N, hi))
+    lp = _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap)
+    lp.rows += [r for k in range(N + 1) for r in ({6 * k: 1.0}, {6 * k: -1.0})]
+    lp.rhs += [v for _ in range(N + 1) for v in (hi, -lo)]
+    return lp.solve(lp.peak_objective()), lp.idx
+
+
+class _LP:
+    """The start-up program's constraints (rows as {column: coefficient} dicts) and columns:
+    x_0..x_N (6 each), u1, u2, g (N each), P; :meth:`solve` minimises a given objective."""
+
+    def __init__(self, N, nv, idx, eq_rows, beq, rows, rhs, bounds):
+        self.N, self.nv, self.idx = N, nv, idx
+        self.eq_rows, self.beq, self.rows, self.rhs, self.bounds = eq_rows, beq, rows, rhs, bounds
+        self._mats = None
+
+    def peak_objective(self) -> np.ndarray:
+        c = np.zeros(self.nv)
+        c[self.idx[4]] = 1.0
+        return c
+
+    def solve(self, c):
+        """scipy's result, or None if the program is infeasible (RuntimeError on any other
+        failure). The matrices are built once, on the first call."""
+        from scipy.optimize import linprog
+        if self._mats is None:
+            self._mats = (_matrix(self.rows, self.nv), np.array(self.rhs),
+                          _matrix(self.eq_rows, self.nv), np.array(self.beq))
+        A_ub, b_ub, A_eq, b_eq = self._mats
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=self.bounds,
+                      method='highs')
+        if res.status == 2:
+            return None
+        if res.status != 0:
+            raise RuntimeError(f'startup_bound: the linear program failed: {res.message}')
+        return res
+
+
+def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
+    """The start-up program for a single-link plant: the exact discretisation of its linear
+    part (inputs u1, u2 and gravity g held over each interval of dt), the initial state, |u_i|
+    <= P, |e_L| <= tol at the samples from t_on, |z_1 - z_2| <= windup_gap (None: free), and
+    gravity by ``gravity``: ('range', lo, hi) with (N,) arrays: g_k between the chord and 9
+    tangents of m g L sin over [lo_k, hi_k] (inside [0, pi]: sin concave) at the interval's mid
+    position; ('around', a): m g L sin linearised
+    about the mid positions a (N,), |q_mid - a| <= 0.1 rad; ('any',): |g| <= m g L, which
+    holds for any q."""
+    from scipy.linalg import expm
+    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
+            or pp['gravity_convention'] != 'sin':
+        raise ValueError("startup_bound: a single-link plant with gravity_convention 'sin'")
+    N = int(round(t_end / dt))
     m, L, g0 = pp['link_mass_kg'][0], pp['link_length_m'][0], pp['gravity_mps2']
     mgl, M = m * g0 * L, m * L * L
     A, B = _linear_part(pp)
@@ -172,28 +222,30 @@ def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None
             eq_rows.append(row)
             beq.append(Bd[i, 3:] @ dist[k])
     rows, rhs = [], []
-    chord = (np.sin(hi) - np.sin(lo)) / (hi - lo)
+    bounds = [(None, None)] * nv
     for k in range(N):
         mid = {6 * k: 0.5, 6 * (k + 1): 0.5}             # q at the interval's middle
         for iu in (iu1, iu2):                            # |u_i| <= P
             rows += [{iu + k: 1.0, iP: -1.0}, {iu + k: -1.0, iP: -1.0}]
             rhs += [0.0, 0.0]
-        if around is not None:   # g = m g L (sin a + cos a (q - a)), |q - a| <= 0.1 rad
-            a = around[k]
+        if gravity[0] == 'any':
+            bounds[ig + k] = (-mgl, mgl)
+        elif gravity[0] == 'around':  # g = m g L (sin a + cos a (q - a)), |q - a| <= 0.1 rad
+            a = gravity[1][k]
             eq_rows.append({ig + k: 1.0, **{j: -mgl * np.cos(a) * c for j, c in mid.items()}})
             beq.append(mgl * (np.sin(a) - np.cos(a) * a))
             rows += [dict(mid), {j: -c for j, c in mid.items()}]
             rhs += [a + 0.1, -(a - 0.1)]
-            continue
-        # g >= m g L (sin lo + chord (q - lo)): sin lies above its chord (concave on [0, pi])
-        rows.append({ig + k: -1.0, **{j: mgl * chord * c for j, c in mid.items()}})
-        rhs.append(-mgl * (np.sin(lo) - chord * lo))
-        for a in np.linspace(lo, hi, N_TANGENTS):        # g <= m g L (sin a + cos a (q - a))
-            rows.append({ig + k: 1.0, **{j: -mgl * np.cos(a) * c for j, c in mid.items()}})
-            rhs.append(mgl * (np.sin(a) - np.cos(a) * a))
+        else:
+            lo, hi = gravity[1][k], gravity[2][k]
+            if hi > lo:   # g >= m g L (sin lo + chord (q - lo)): sin lies above its chord
+                chord = (np.sin(hi) - np.sin(lo)) / (hi - lo)
+                rows.append({ig + k: -1.0, **{j: mgl * chord * c for j, c in mid.items()}})
+                rhs.append(-mgl * (np.sin(lo) - chord * lo))
+            for a in np.linspace(lo, hi, N_TANGENTS):    # g <= m g L (sin a + cos a (q - a))
+                rows.append({ig + k: 1.0, **{j: -mgl * np.cos(a) * c for j, c in mid.items()}})
+                rhs.append(mgl * (np.sin(a) - np.cos(a) * a))
     for k in range(N + 1):
-        rows += [{6 * k: 1.0}, {6 * k: -1.0}]
-        rhs += [hi, -lo]
         if windup_gap is not None:      # z_1 - z_2 = q_m1 - q_m2 - (1/gamma_1 - 1/gamma_2) q
             gap = {6 * k + 2: 1.0, 6 * k + 4: -1.0, 6 * k: 1.0 / gam[1] - 1.0 / gam[0]}
             rows += [gap, {j: -c for j, c in gap.items()}]
@@ -202,15 +254,44 @@ def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None
             q_d = float(q_ref(t[k])[0][0])               # (5.2)
             rows += [{6 * k: 1.0}, {6 * k: -1.0}]
             rhs += [q_d + tol, -(q_d - tol)]
-    c = np.zeros(nv)
-    c[iP] = 1.0
-    res = linprog(c, A_ub=_matrix(rows, nv), b_ub=np.array(rhs), A_eq=_matrix(eq_rows, nv),
-                  b_eq=np.array(beq), bounds=[(None, None)] * nv, method='highs')
-    if res.status == 2:
-        return None, (nx, iu1, iu2, ig, iP)
-    if res.status != 0:
-        raise RuntimeError(f'startup_bound: the linear program failed: {res.message}')
-    return res, (nx, iu1, iu2, ig, iP)
+    return _LP(N, nv, (nx, iu1, iu2, ig, iP), eq_rows, beq, rows, rhs, bounds)
+
+
+def tightened_peak_bound(pp: Mapping, cp: Mapping, limit: float, tol: float = 2e-2,
+                         t_on: float = 1.0, t_end: float = 1.3, dt: float = 0.01,
+                         windup_gap: float | None = None) -> float | None:
+    """A lower bound on the peak torque that needs no assumed position range, to decide
+    whether any input within +/-``limit`` does it: inf if none does, a bound > limit proves the
+    same, None if this bound cannot tell (the positions reach outside [0, pi]).
+
+    Suppose an input with |u_i| <= limit keeps |e_L| <= tol on [t_on, t_end]. Whatever q does,
+    |G| <= m g L, so its positions lie in [lo_k, hi_k] = min / max of q_k over the program with
+    |u_i| <= limit and |g| <= m g L (2 (N + 1) linear programs; infeasible: no such input). If
+    every range lies inside [0, pi], sin is concave over it, so that trajectory is a feasible
+    point of the relaxation over the ranges (the interval's mid position lies between the means
+    of its end ranges), with P <= limit; the least P of that relaxation (no limit on u) is then
+    a lower bound on max |u_i|, and a value above the limit contradicts the supposition. Inputs
+    and gravity are held over dt (10 ms: the figure changes by < 0.1 N m at 5 ms, see
+    docs/design.md section 4)."""
+    lp = _assemble(pp, cp, tol, t_on, t_end, dt, ('any',), windup_gap)
+    iP = lp.idx[4]
+    lp.bounds[iP] = (0.0, limit)
+    N = lp.N
+    q = np.empty((2, N + 1))
+    for k in range(N + 1):
+        for side, sign in ((0, 1.0), (1, -1.0)):
+            c = np.zeros(lp.nv)
+            c[6 * k] = sign
+            res = lp.solve(c)
+            if res is None:
+                return float('inf')
+            q[side, k] = sign * res.fun
+    if q[0].min() < 0.0 or q[1].max() > np.pi:
+        return None
+    ranges = ('range', 0.5 * (q[0, :-1] + q[0, 1:]), 0.5 * (q[1, :-1] + q[1, 1:]))
+    relaxed = _assemble(pp, cp, tol, t_on, t_end, dt, ranges, windup_gap)
+    res = relaxed.solve(relaxed.peak_objective())
+    return float('inf') if res is None else float(res.fun)
 
 
 def _matrix(rows, nv):
@@ -254,9 +335,16 @@ def main(argv=None) -> int:
             print(exc, file=sys.stderr)
             return 2
         ok = err <= args.tol
-        rows.append((name, low, high if ok else float('inf')))
+        achieved = high if ok else float('inf')
+        tight = ''
+        if low <= limit < achieved:       # undecided: the bound without an assumed range
+            tb = tightened_peak_bound(p, cp, limit, args.tol, windup_gap=gap)
+            low = max(low, -1.0 if tb is None else tb)
+            tight = ('   range-free bound: cannot tell' if tb is None
+                     else f'   range-free bound >= {tb:7.2f} N m')
+        rows.append((name, low, achieved))
         print(f'  {name:16s} >= {low:7.2f} N m   achieved {high:7.2f} N m '
-              f'(max |e_L| {err:.4f} rad{"" if ok else ", not within tol"})', flush=True)
+              f'(max |e_L| {err:.4f} rad{"" if ok else ", not within tol"}){tight}', flush=True)
     feasible = [r for r in rows if r[2] <= limit]
     impossible = [r for r in rows if r[1] > limit]
     print(f'{len(rows)} plants ({time.perf_counter() - t0:.0f} s): {len(feasible)} shown '

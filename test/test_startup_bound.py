@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_sim.offline import simulate
 from rlfj_sim.startup_bound import main, peak_torque_bound
@@ -62,7 +63,6 @@ def test_equal_windups_cost_torque_on_unequal_rotors_only():
     """--windup-gap 0 (z_1 = z_2, as the paper's cascade makes them): on corner+++-+--- (rotor
     inertias 1.5 and 0.5 kg m^2) the bound and the input found grow; on corner++++++-- (both
     actuators alike) the bound is the same with and without, as it must be by symmetry."""
-    from rlfj_control.core.bounds import Box
     from rlfj_sim.check_issue3 import corner_plants
     from rlfj_sim.startup_bound import achievable_start
     pp = node_params(CONFIG / 'robust.yaml', 'plant')
@@ -77,3 +77,22 @@ def test_equal_windups_cost_torque_on_unequal_rotors_only():
         achievable_start(unequal, cp, windup_gap=g) for g in (None, 0.0))
     assert err_free <= 2e-2 and err_equal <= 2e-2
     assert peak_equal > 1.5 * peak_free, (peak_free, peak_equal)
+
+
+def test_range_free_bound_shows_the_heaviest_corner_impossible_within_the_limit():
+    """tightened_peak_bound on corner++++++-- (m, L, J x1.5, B x1.5, K x0.5), where the assumed
+    position range left the plant undecided (bound 44.2 N m, input found 80-84 N m): with no
+    assumed range, no input within +/-50 N m keeps |e_L| <= 2e-2 rad from 1 s on (bound about 79
+    N m); with a 100 N m limit the same bound stays below the input achievable_start finds, as
+    a lower bound must. The nominal plant swings outside [0, pi] within 50 N m: undecidable
+    this way (it is feasible: 7.8 N m). dt 20 ms for speed (10 ms gives 78.64 N m)."""
+    from rlfj_sim.startup_bound import achievable_start, tightened_peak_bound
+    from rlfj_sim.check_issue3 import corner_plants
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    corner = dict((n, p) for n, p, _ in corner_plants(pp, Box.from_params(cp)))['corner++++++--']
+    assert tightened_peak_bound(corner, cp, 50.0, dt=0.02) > 75.0
+    loose = tightened_peak_bound(corner, cp, 100.0, dt=0.02)
+    peak, err, _ = achievable_start(corner, cp, dt=0.02)
+    assert err <= 2e-2 and 50.0 < loose <= peak <= 100.0, (loose, peak, err)
+    assert tightened_peak_bound(pp, cp, 50.0, dt=0.02) is None
