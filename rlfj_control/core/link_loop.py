@@ -79,14 +79,11 @@ def smallest_stable_ratio(omega: float, alpha: float, S_L: float, k_I: float, b_
     return float(_RATIOS[first]) if stable[first:].all() else float('inf')
 
 
-def ratio_range(p, kbar_L: tuple, kbar_U: tuple) -> tuple[float, float]:
-    """(smallest, largest) lambda = (K_bar_T / M) / (K_bar_T_hat / M_hat) over the box of the
-    controller parameters ``p``, both actuators working; single links, where M / M_hat spans
-    (1 -/+ u_m)(1 -/+ u_L)^2 exactly. ``kbar_L``, ``kbar_U``: per actuator, per joint."""
-    from .bounds import Box
-    from .model import model_from_params
-    box = Box.from_params(p)
-    nominal = model_from_params(p)
+def ratio_range(nominal, box, kbar_L: tuple, kbar_U: tuple) -> tuple[float, float]:
+    """(smallest, largest) lambda = (K_bar_T / M) / (K_bar_T_hat / M_hat) over the uncertainty
+    ``box`` around the ``nominal`` model, both actuators working; single links, where M / M_hat
+    spans (1 -/+ u_m)(1 -/+ u_L)^2 exactly (the closed form of bounds.inertia_extremes).
+    ``kbar_L``, ``kbar_U``: the box's K_bar bounds per actuator, per joint."""
     KT_hat = nominal.act1.K_bar + nominal.act2.K_bar
     m_lo = (1.0 - box.mass) * (1.0 - box.length) ** 2
     m_hi = (1.0 + box.mass) * (1.0 + box.length) ** 2

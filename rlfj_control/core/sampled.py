@@ -122,12 +122,13 @@ def corrected_link_loop(p: Mapping, rates: Mapping, c: Mapping) -> dict[str, flo
     a failure (leak omega / 2: conservative), and the largest k_I_L stable down to the box's
     lambda / MARGIN. ``rates`` and ``c`` as :func:`level_rates` returns them (``c`` its '_')."""
     nominal = model_from_params(p)
-    b = bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+    box = bnd.Box.from_params(p)
+    b = bnd.model_bounds(nominal, box, p['T_L_bound_Nm'], p['T_m_bound_Nm'])
     S_L = (p['k_L'] * c['gamma_2'] + 2 * rates['L']['slope']) / c['kbar_TL']
     omega = min(rates['eta_1']['nominal'], rates['eta_2']['nominal'])
-    M_hat = nominal.links.mass * nominal.links.length ** 2
+    M_hat = np.diagonal(nominal.links.inertia(np.zeros(nominal.n)))
     b_hat = float(np.min((nominal.act1.K_bar + nominal.act2.K_bar) / M_hat))
-    lo, hi = link_loop.ratio_range(p, b.kbar_L, b.kbar_U)
+    lo, hi = link_loop.ratio_range(nominal, box, b.kbar_L, b.kbar_U)
     args = (omega, p['alpha_per_s'], S_L)
     return dict(S_L=S_L, omega=omega, lambda_min=lo, lambda_max=hi,
                 stable_from=link_loop.smallest_stable_ratio(*args, p['k_I_L'], b_hat),
