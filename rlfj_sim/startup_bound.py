@@ -181,9 +181,8 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
     <= P, |e_L| <= tol at the samples from t_on, |z_1 - z_2| <= windup_gap (None: free), and
     gravity by ``gravity``: ('range', lo, hi) with (N,) arrays: g_k between the chord and 9
     tangents of m g L sin over [lo_k, hi_k] (inside [0, pi]: sin concave) at the interval's mid
-    position; ('around', a): m g L sin linearised
-    about the mid positions a (N,), |q_mid - a| <= 0.1 rad; ('any',): |g| <= m g L, which
-    holds for any q."""
+    position; ('around', a): m g L sin linearised about the mid positions a (N,), |q_mid - a|
+    <= 0.1 rad; ('any',): |g| <= m g L, which holds for any q."""
     from scipy.linalg import expm
     if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
             or pp['gravity_convention'] != 'sin':
@@ -339,9 +338,11 @@ def main(argv=None) -> int:
         tight = ''
         if low <= limit < achieved:       # undecided: the bound without an assumed range
             tb = tightened_peak_bound(p, cp, limit, args.tol, windup_gap=gap)
-            low = max(low, -1.0 if tb is None else tb)
-            tight = ('   range-free bound: cannot tell' if tb is None
-                     else f'   range-free bound >= {tb:7.2f} N m')
+            if tb is None:
+                tight = '   range-free bound: cannot tell'
+            else:
+                low = max(low, tb)
+                tight = f'   range-free bound >= {tb:7.2f} N m'
         rows.append((name, low, achieved))
         print(f'  {name:16s} >= {low:7.2f} N m   achieved {high:7.2f} N m '
               f'(max |e_L| {err:.4f} rad{"" if ok else ", not within tol"}){tight}', flush=True)
