@@ -4,6 +4,7 @@ from __future__ import annotations
 import signal
 import time
 
+import numpy as np
 import pytest
 import yaml
 from helpers import (FAULT_TOPICS, STREAM_TOPICS, check_step_values, fault_message,
@@ -92,6 +93,10 @@ def test_records_every_message_published(tmp_path, ros_node, node_process):
     assert data.fault_events == [as_record(m) for m in published['/fault_events']]
     assert t_start * 1e-9 < data.joint_states.log_time[0] < data.joint_states.log_time[-1] \
         < t_end * 1e-9
+    # The log time is each message's reception, not the recorder's read of its queue (every
+    # POLL_PERIOD_S, 10 ms): published a millisecond apart, they are logged about as far apart.
+    gaps = np.diff(data.joint_states.log_time)
+    assert np.median(gaps) > 0.5e-3, np.percentile(gaps, [10, 50, 90])
     assert read_mcap_independent(bag) == counts
 
     # Stored bytes are DDS's exactly: they parse strictly (no trailing bytes) and equal

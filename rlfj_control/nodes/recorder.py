@@ -1,7 +1,12 @@
 """Recorder node: writes the system's topics to a rosbag2 bag (MCAP), bytes exactly as sent.
 
 Subscribes raw (serialized CDR, no deserialization) to every topic of the ``topics``
-parameter and stores each message with its receive time (``time.time_ns()``) as log time.
+parameter and stores each message with its receive time as log time (the DDS reception time
+of the message info, what ``ros2 bag record`` stores). The subscriptions are read every
+``POLL_PERIOD_S`` rather than on every message: at 1 kHz the system's five streams would
+wake the recorder 5000 times a second, and each wake-up costs it (and the control loop it
+shares two cores with) far more CPU than the message. Their queues (RECORD_STREAM_QOS) hold
+ten seconds at 1 kHz, so nothing is lost between two reads; Ctrl-C reads what is left.
 A topic of the system (``/joint_states``, ``/motor_commands``, ...) has a known type; any
 other topic's type is looked up in the ROS graph at start-up, and the node refuses to start
 if it cannot be found. A topic enters the bag with its first message, with the QoS profiles
@@ -31,6 +36,7 @@ from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENT_QOS, 
 TYPE_LOOKUP_S = 3.0      # how long to wait for an unknown topic to appear in the graph
 FLUSH_PERIOD_S = 0.5     # MCAP chunk flush period
 MATCH_REPORT_S = 0.1     # how often the matched publishers are checked
+POLL_PERIOD_S = 0.01     # how often the subscriptions are read (every message queued is taken)
 # Subscriptions keep a deep queue: a recorder that falls behind for a moment drops nothing.
 RECORD_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                                reliability=ReliabilityPolicy.RELIABLE,
@@ -92,8 +98,14 @@ class Recorder(Node):
         # covers a Ctrl-C that lands before spin_node holds the node (end of __init__).
         self._closed = False
         atexit.register(self.close)
-        self._subs = [self.create_subscription(classes[t], t, self._callback(t),
-                                               self._sub_qos[t], raw=True) for t in topics]
+        # The subscriptions live on a node no executor spins (the same process and DDS
+        # participant): their messages wait in the queue until poll() takes them.
+        self._reader = Node(f'{self.get_name()}_reader', context=self.context,
+                            start_parameter_services=False)
+        self._subs = [self._reader.create_subscription(classes[t], t, _taken_by_poll,
+                                                       self._sub_qos[t], raw=True)
+                      for t in topics]
+        self.create_timer(POLL_PERIOD_S, self.poll)
         self.create_timer(FLUSH_PERIOD_S, self.writer.flush)
         self._matched: set[str] = set()
         self.create_timer(MATCH_REPORT_S, self.report_matched)
@@ -137,17 +149,21 @@ class Recorder(Node):
             offers = []
         return offers or [SYSTEM_OFFERS.get(topic, self._sub_qos[topic])]
 
-    def _callback(self, topic: str):
-        """The raw callback of ``topic``: add the topic on its first message, store bytes."""
-        def store(data: bytes) -> None:
-            now = time.time_ns()
-            if self._closed:
-                return
+    def poll(self) -> None:
+        """Take every queued message of every topic and write them in order of reception."""
+        batch = []
+        for topic, sub in zip(self.types, self._subs):
+            while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                data, info = taken
+                batch.append((info['received_timestamp'], topic, data))
+        if self._closed:
+            return
+        batch.sort(key=lambda item: item[0])
+        for stamp, topic, data in batch:
             if topic not in self.writer.counts:
                 self.writer.add_topic(topic, self.types[topic], self._offers(topic))
-            self.writer.write(topic, data, now)
+            self.writer.write(topic, data, stamp)
             self.received[topic] += 1
-        return store
 
     def report_matched(self) -> None:
         """Print the topics whose publishers are matched, each time that set grows.
@@ -161,6 +177,10 @@ class Recorder(Node):
             print(f"[recorder] matched publishers of: {', '.join(sorted(self._matched))}",
                   flush=True)
 
+    def destroy_node(self) -> None:
+        self._reader.destroy_node()
+        super().destroy_node()
+
     def drain_counter(self) -> int:
         """Messages received so far: spin_node keeps spinning after Ctrl-C while it grows."""
         return sum(self.received.values())
@@ -172,6 +192,10 @@ class Recorder(Node):
         """
         if getattr(self, '_closed', True):
             return
+        try:
+            self.poll()         # what arrived since the last read
+        except Exception as exc:   # the context is gone (an exit after shutdown)
+            print(f'[recorder] could not read the last queued messages: {exc}', flush=True)
         self._closed = True
         atexit.unregister(self.close)
         for topic, msgtype in self.types.items():
@@ -181,6 +205,11 @@ class Recorder(Node):
         counts = ', '.join(f'{t} {n}' for t, n in self.received.items())
         print(f'[recorder] closed bag {self.bag_path}: {sum(self.received.values())} '
               f'messages ({counts})', flush=True)
+
+
+def _taken_by_poll(_data) -> None:
+    """The subscriptions' callback, which no executor calls: Recorder.poll takes them."""
+    raise RuntimeError('the recorder\'s subscriptions are read by Recorder.poll')
 
 
 def main(args: list[str] | None = None) -> None:
