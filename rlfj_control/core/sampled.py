@@ -137,16 +137,17 @@ def corrected_link_loop(p: Mapping, rates: Mapping, c: Mapping) -> dict[str, flo
                 k_I_max=link_loop.largest_stable_k_I(lo, *args, b_hat))
 
 
-def sampled_data_warnings(p: Mapping) -> list[str]:
+def sampled_data_warnings(p: Mapping, rates: Mapping | None = None) -> list[str]:
     """Warnings (with a concrete suggestion each) for a validated controller parameter set.
 
     Empty when every level's boundary-layer slope is realisable at ``rate_hz``; the baseline
-    'pd_gravity' has no robust terms and gets none.
+    'pd_gravity' has no robust terms and gets none. ``rates``: :func:`level_rates` of ``p``
+    when the caller has them already.
     """
     if p['law'] != 'robust':
         return []
     dt = 1.0 / p['rate_hz']
-    rates = level_rates(p)
+    rates = dict(level_rates(p) if rates is None else rates)
     c = rates.pop('_')
     g2, kTL = c['gamma_2'], c['kbar_TL']
     warnings = []
@@ -242,7 +243,7 @@ def main(argv=None) -> int:
               f"{loop['stable_from']:.3g} (both actuators), {loop['stable_from_failed']:.3g} "
               f"(actuator 2 failed, conservative); k_I_L <= {loop['k_I_max']:.3g} keeps "
               f"lambda / {link_loop.MARGIN:g} stable")
-    for w in sampled_data_warnings(p):
+    for w in sampled_data_warnings(p, rates):
         print('warning:', w)
     return 0
 
