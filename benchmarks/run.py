@@ -5,7 +5,8 @@ memory; every figure printed with its conditions and target, and written as JSON
 
 1. floor: a bare rclpy ping-pong between two processes (benchmarks.pingpong), at 1 kHz and in
    lockstep, with the nodes' executor and transports and with rclpy's defaults: the floor of
-   Python over DDS here; every latency below is also given as a ratio to it.
+   Python over DDS here; every latency below is also given as a ratio to it. Before it, the
+   cost of a wake-up: one serialize_message timed hot and right after 0.1 ms and 1 ms idle.
 2. law: one step of the controller's law in-process, n = 1 and n = 7, for config/tuned.yaml's
    law and the paper's ('zero'), with a profile of where the time goes (pyinstrument).
 3. lockstep: plant + controller processes, 1 ms step, 10 s of simulated time: the real-time
@@ -96,8 +97,38 @@ def pingpong(workdir: Path, executor: str, transport: str, mode: str, seconds: f
     return json.loads(line[-1])
 
 
+def wake_cost(samples: int = 2000) -> dict[str, float]:
+    """Median time [us] of serializing the plant's JointState right after the process was
+    busy for 1 ms ('hot'), slept 0.1 ms, or slept 1 ms: what a wake-up from an idle period
+    costs the first piece of work after it, here (every node wakes like that per message)."""
+    from rclpy.serialization import serialize_message
+
+    from rlfj_control.nodes.wire import joint_state
+
+    msg = joint_state(0, ['joint1'], [1.0], [0.0], [0.0])
+    out = {}
+    for label, idle_s in (('hot', 0.0), ('after 0.1 ms idle', 1e-4), ('after 1 ms idle', 1e-3)):
+        times = np.empty(samples)
+        for k in range(samples):
+            if idle_s:
+                time.sleep(idle_s)
+            else:
+                until = time.perf_counter() + 1e-3
+                while time.perf_counter() < until:
+                    pass
+            t0 = time.perf_counter()
+            serialize_message(msg)
+            times[k] = time.perf_counter() - t0
+        out[label] = float(np.median(times)) * 1e6
+    return out
+
+
 def run_floor(workdir: Path, seconds: float) -> None:
     print(f'\n[1] floor: bare rclpy ping-pong between two processes (load {load_text()})')
+    for label, us in wake_cost().items():
+        figure(f'floor_wake_cost_us[{label}]', us, 'us',
+               {'work': 'serialize_message(JointState, 1 joint), median of 2000',
+                'cores': os.cpu_count(), 'load': load_text()})
     for executor, transport in (('single', 'udp'), ('events', 'shm')):
         cond = {'executor': executor, 'transport': transport + (
             ' (rmw_fastrtps LOCALHOST default)' if transport == 'udp' else
