@@ -13,7 +13,9 @@ Sections (each can be chosen with ``--only``):
   offline run) over the 2 cores; the worst plant named. Plants that diverge run again
   without any torque limit: the line after the divergence check says how many diverge still
   (the loop is unstable on them) and how many do not (saturation is the cause).
-  ``--true-model`` also runs the failing plants with the true plant as the controller's model.
+  ``--true-model`` also runs the failing plants with the true plant as the controller's model;
+  ``--bound`` asks rlfj_sim.startup_bound of each failing plant whether any input within the
+  torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all (about 15 s per plant).
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 * ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
@@ -193,7 +195,7 @@ def section_nominal(rep: Report, config: Path) -> None:
 
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
                    workers: int, verbose: bool = True, true_model: bool = False,
-                   limit: bool = True) -> tuple[str, Mapping] | None:
+                   limit: bool = True, bound: bool = False) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
     if not limit:
         pp, cp = without_torque_limit(pp, cp)
@@ -222,6 +224,8 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
     if div and limit:
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
+    if bound and len(good) < len(results):
+        print(f"  {bound_split(cp, [p for p in plants if p[0] not in good], div, workers)}")
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
               '< 1 (none after)')
@@ -290,6 +294,24 @@ def true_model_split(cp: Mapping, plants, workers: int) -> str:
             f'{sum(ok)} meet every figure, {len(ok) - sum(ok)} fail still')
 
 
+def bound_split(cp: Mapping, plants, diverged_names, workers: int) -> str:
+    """Which failing plants can the start-up figure be met on at all? startup_bound's verdict
+    for each (any input, the plant's torque limit, |e_L| <= 2e-2 rad on [1, 1.3] s from the
+    paper's initial state, windups free): impossible (its lower bound is above the limit), an
+    input that does it found, or undecided."""
+    from rlfj_sim.startup_bound import start_verdicts
+    verdicts = dict(zip((name for name, _, _ in plants), start_verdicts(plants, cp,
+                                                                       workers=workers)))
+    impossible = [name for name, v in verdicts.items() if v.impossible]
+    feasible = [name for name, v in verdicts.items() if v.feasible]
+    limit = min(v.limit for v in verdicts.values())
+    return (f'of the {len(plants)} failing, startup_bound (any input within +/-{limit:g} N m): '
+            f'{len(impossible)} impossible ({", ".join(impossible) or "none"}), {len(feasible)} '
+            f'with an input that does it, {len(plants) - len(impossible) - len(feasible)} '
+            f'undecided; of the {len(diverged_names)} diverged, '
+            f'{sum(n in impossible for n in diverged_names)} impossible')
+
+
 def section_two_link(rep: Report, config: Path) -> None:
     print(f'\n== two_link: {config.name}, nominal plant, offline at 1 kHz')
     pp, cp = load(config)
@@ -349,6 +371,10 @@ def main(argv=None) -> int:
     ap.add_argument('--true-model', action='store_true',
                     help="robust section: run the failing plants again with the true plant as "
                          "the controller's model (about 5 s per plant)")
+    ap.add_argument('--bound', action='store_true',
+                    help='robust section: startup_bound\'s verdict on each failing plant '
+                         '(can any input within the torque limit meet the start-up figure?; '
+                         'about 15 s per plant)')
     ap.add_argument('--no-torque-limit', action='store_true',
                     help='robust section: every plant without any torque limit (plant limit and '
                          'command clip off): does the closed loop itself stay stable on it?')
@@ -364,7 +390,7 @@ def main(argv=None) -> int:
         if 'robust' in only:
             worst = section_robust(rep, rcfg, args.plants, args.seed, not args.no_corners,
                                    args.workers, true_model=args.true_model,
-                                   limit=not args.no_torque_limit)
+                                   limit=not args.no_torque_limit, bound=args.bound)
         else:
             worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
     if 'two_link' in only:

@@ -32,8 +32,10 @@ no position range: above the limit, no input within the limit does it.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
@@ -293,6 +295,68 @@ def tightened_peak_bound(pp: Mapping, cp: Mapping, limit: float, tol: float = 2e
     return float('inf') if res is None else float(res.fun)
 
 
+@dataclass
+class StartVerdict:
+    """What the bounds say of one plant's start-up, against the torque limit ``limit``."""
+
+    limit: float            # [N m]
+    low: float              # lower bound on the peak torque of any input [N m] (inf: none does)
+    peak: float             # peak of the input found [N m]
+    err: float              # its max |e_L| on [t_on, t_end], on the plant [rad]
+    tol: float              # the |e_L| asked [rad]
+    range_free: float | None = None   # tightened_peak_bound, where it was needed and can tell
+    range_free_tried: bool = False
+
+    @property
+    def achieved(self) -> float:
+        """The input's peak if it keeps |e_L| <= tol, else inf."""
+        return self.peak if self.err <= self.tol else math.inf
+
+    @property
+    def feasible(self) -> bool:
+        """An input within the limit does it."""
+        return self.achieved <= self.limit
+
+    @property
+    def impossible(self) -> bool:
+        """No input within the limit does it."""
+        return self.low > self.limit
+
+
+def start_verdict(pp: Mapping, cp: Mapping, tol: float = 2e-2,
+                  windup_gap: float | None = None) -> StartVerdict:
+    """:func:`peak_torque_bound` and :func:`achievable_start` for one plant, and where they
+    leave it undecided (bound <= limit < input found) :func:`tightened_peak_bound`; the limit
+    is the plant's smaller ``torque_limit_Nm``. ValueError for a plant the bound does not
+    cover (not a single link with the 'sin' convention)."""
+    limit = min(pp['torque_limit_Nm'])
+    low = peak_torque_bound(pp, cp, tol, windup_gap=windup_gap)
+    peak, err, _ = achievable_start(pp, cp, tol, windup_gap=windup_gap)
+    v = StartVerdict(limit, low, peak, err, tol)
+    if low <= limit < v.achieved:
+        v.range_free_tried = True
+        v.range_free = tightened_peak_bound(pp, cp, limit, tol, windup_gap=windup_gap)
+        if v.range_free is not None:
+            v.low = max(low, v.range_free)
+    return v
+
+
+def _start_verdict_job(job) -> StartVerdict:
+    return start_verdict(*job)
+
+
+def start_verdicts(plants, cp: Mapping, tol: float = 2e-2, windup_gap: float | None = None,
+                   workers: int = 1) -> list[StartVerdict]:
+    """:func:`start_verdict` of every plant of ``plants`` [(name, params, scale)], over
+    ``workers`` processes."""
+    jobs = [(p, cp, tol, windup_gap) for _, p, _ in plants]
+    if workers <= 1:
+        return [_start_verdict_job(j) for j in jobs]
+    from multiprocessing import Pool
+    with Pool(workers) as pool:
+        return pool.map(_start_verdict_job, jobs)
+
+
 def _matrix(rows, nv):
     from scipy import sparse
     r = [i for i, row in enumerate(rows) for _ in row]
@@ -328,31 +392,25 @@ def main(argv=None) -> int:
           'plant)' + ('' if gap is None else f'; windups within {gap:g} rad of each other'))
     for name, p, _ in plants:
         try:
-            low = peak_torque_bound(p, cp, args.tol, windup_gap=gap)
-            high, err, _ = achievable_start(p, cp, args.tol, windup_gap=gap)
+            v = start_verdict(p, cp, args.tol, windup_gap=gap)
         except ValueError as exc:
             print(exc, file=sys.stderr)
             return 2
-        ok = err <= args.tol
-        achieved = high if ok else float('inf')
         tight = ''
-        if low <= limit < achieved:       # undecided: the bound without an assumed range
-            tb = tightened_peak_bound(p, cp, limit, args.tol, windup_gap=gap)
-            if tb is None:
-                tight = '   range-free bound: cannot tell'
-            else:
-                low = max(low, tb)
-                tight = f'   range-free bound >= {tb:7.2f} N m'
-        rows.append((name, low, achieved))
-        print(f'  {name:16s} >= {low:7.2f} N m   achieved {high:7.2f} N m '
-              f'(max |e_L| {err:.4f} rad{"" if ok else ", not within tol"}){tight}', flush=True)
-    feasible = [r for r in rows if r[2] <= limit]
-    impossible = [r for r in rows if r[1] > limit]
-    print(f'{len(rows)} plants ({time.perf_counter() - t0:.0f} s): {len(feasible)} shown '
-          f'feasible within +/-{limit:g} N m (an input found), {len(impossible)} shown '
-          f'impossible (bound above the limit), {len(rows) - len(feasible) - len(impossible)} '
-          f'undecided; largest lower bound {max(r[1] for r in rows):.2f} N m '
-          f'({max(rows, key=lambda r: r[1])[0]})')
+        if v.range_free_tried:
+            tight = ('   range-free bound: cannot tell' if v.range_free is None
+                     else f'   range-free bound >= {v.range_free:7.2f} N m')
+        rows.append((name, v))
+        print(f'  {name:16s} >= {v.low:7.2f} N m   achieved {v.peak:7.2f} N m '
+              f'(max |e_L| {v.err:.4f} rad{"" if v.err <= args.tol else ", not within tol"})'
+              f'{tight}', flush=True)
+    feasible = sum(v.feasible for _, v in rows)
+    impossible = sum(v.impossible for _, v in rows)
+    top = max(rows, key=lambda r: r[1].low)
+    print(f'{len(rows)} plants ({time.perf_counter() - t0:.0f} s): {feasible} shown '
+          f'feasible within +/-{limit:g} N m (an input found), {impossible} shown '
+          f'impossible (bound above the limit), {len(rows) - feasible - impossible} '
+          f'undecided; largest lower bound {top[1].low:.2f} N m ({top[0]})')
     return 0
 
 

@@ -96,3 +96,14 @@ def test_range_free_bound_shows_the_heaviest_corner_impossible_within_the_limit(
     peak, err, _ = achievable_start(corner, cp, dt=0.02)
     assert err <= 2e-2 and 50.0 < loose <= peak <= 100.0, (loose, peak, err)
     assert tightened_peak_bound(pp, cp, 50.0, dt=0.02) is None
+
+
+def test_start_verdict_calls_a_plant_feasible_or_impossible_by_its_limit(tuned):
+    """The per-plant verdict check_issue3 --bound prints: the nominal plant has an input within
+    +/-50 N m (7.8 N m); with a limit below its lower bound (4.3 N m) it is impossible."""
+    from rlfj_sim.startup_bound import start_verdict
+    pp, cp = tuned
+    v = start_verdict(pp, cp)
+    assert v.feasible and not v.impossible and v.low <= v.achieved <= 50.0, v
+    tight = start_verdict(dict(pp, torque_limit_Nm=[0.5 * v.low] * 2), cp)
+    assert tight.impossible and not tight.feasible, tight
