@@ -16,8 +16,9 @@ memory; every figure printed with its conditions and target, and written as JSON
    realtime at 1 kHz for --seconds (60): latency from the plant publishing a sample to the
    plant receiving the command that answers it (the plant's own histogram), missed periods
    (the plant's counters and the bag's stamps), recorder loss (published against recorded per
-   topic), resident size of each node at 10 s and at the end. Run for tuned.yaml (the main
-   command's configuration) and paper.yaml (the paper's 'zero' law).
+   topic), resident size of each node at 10 s and at the end, and one law step as the running
+   controller times it. Run for tuned.yaml (the main command's configuration) and paper.yaml
+   (the paper's 'zero' law).
 """
 from __future__ import annotations
 
@@ -32,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.system import (CONFIG, ROOT, Proc, counts, loop_figures, node_env, node_pids,
-                               sample_nodes, with_joints, write_params)
+from benchmarks.system import (CONFIG, ROOT, Proc, counts, law_step_figures, loop_figures,
+                               node_env, node_pids, sample_nodes, with_joints, write_params)
 from benchmarks.procs import conditions
 
 TARGETS = {
@@ -361,6 +362,11 @@ def realtime_run(workdir: Path, label: str, config: Path, seconds: float,
     figure(f'realtime_missed_percent[{label}] (bag stamps)', bag_pct, '%', cond, f'<= {t:g} %',
            bag_pct <= t, unanswered=missed['unanswered'],
            skipped_periods=missed['skipped_periods'], samples=missed['samples'])
+    law = law_step_figures(text)
+    if law is not None:      # the law's cost inside the running controller, next to the loop
+        figure(f'realtime_law_step_p50_us[{label}] (in the node)', law['p50_us'], 'us', cond)
+        figure(f'realtime_law_step_p99_us[{label}] (in the node)', law['p99_us'], 'us', cond,
+               max_us=law['max_us'])
     lost = {tp: published.get(tp, 0) - recorded.get(tp, 0) for tp in recorded}
     total_lost = sum(lost.values())
     figure(f'recorder_lost_messages[{label}]', total_lost, 'msgs', cond, '0', total_lost == 0,

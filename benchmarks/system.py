@@ -145,6 +145,14 @@ MISSED_RX = re.compile(r'run complete at t = [\d.]+ s \((\d+) command\(s\) rejec
                        r'period\(s\) missed\)')
 PUBLISHED_RX = re.compile(r'\[(\w+)\] published: (.*)$', re.M)
 RECORDED_RX = re.compile(r'closed bag .*?: \d+ messages \((.*)\)')
+LAW_RX = re.compile(r'law step p50 ([\d.nan]+) us, p99 ([\d.nan]+) us, max ([\d.nan]+) us')
+
+
+def law_step_figures(text: str) -> dict | None:
+    """The controller's exit line: one law step in the running node, p50/p99/max [us]."""
+    m = LAW_RX.search(text)
+    return None if m is None else {'p50_us': float(m[1]), 'p99_us': float(m[2]),
+                                   'max_us': float(m[3])}
 
 
 def loop_figures(text: str) -> dict:

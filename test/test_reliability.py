@@ -177,6 +177,9 @@ def test_controller_rejects_bad_states_reports_them_and_its_watchdog(ros_node, n
     level, message, values = latest(lambda d: d[2]['watchdog_tripped'] == 'true',
                                     'diagnostics reporting the watchdog')
     assert level == 2 and 'watchdog' in message and values['zero_commands'] == '1'
+    # its own cost: the 7 law steps it took, timed in 1 us bins
+    law_us = [float(values[f'law_step_{k}_us']) for k in ('p50', 'p99', 'max')]
+    assert 0.0 < law_us[0] <= law_us[1] <= law_us[2] < 1e4, law_us
     assert {k: values[f'rejected_{k}'] for k in
             ('non_finite', 'length', 'names', 'stale', 'backwards')} == \
         {'non_finite': '2', 'length': '1', 'names': '1', 'stale': '1', 'backwards': '1'}

@@ -15,7 +15,9 @@ holds the latest command applies it; a lockstep plant has already moved past tha
 no publisher of /joint_states is left (the plant ended its run: nothing to command); control
 resumes with the next valid sample, and after a trip a stamp older than before starts a new
 time base (a restarted plant). /diagnostics (1 Hz) carries the counts and the state: ERROR while
-the watchdog holds zero torque, WARN while rejections are recent or before the first sample.
+the watchdog holds zero torque, WARN while rejections are recent or before the first sample;
+and the time one step of the law takes in this process (p50, p99, max, in us), to hold against
+the sample period on the machine the controller runs on (the exit line gives the same).
 """
 from __future__ import annotations
 
@@ -30,7 +32,8 @@ from rclpy.node import Node
 from rlfj_control.core.law import LawOutput, make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS
 from rlfj_control.core.sampled import sampled_data_warnings
-from rlfj_control.core.supervision import REASONS, Rejections, StampGate, Watchdog
+from rlfj_control.core.supervision import (REASONS, LatencyHistogram, Rejections, StampGate,
+                                           Watchdog)
 from rlfj_control.core.timebase import from_ns, set_stamp, stamp_ns
 from rlfj_control.nodes import wire
 from rlfj_control.nodes.common import (CONTROL_QOS, DIAGNOSTICS, DIAGNOSTICS_PERIOD_S,
@@ -64,6 +67,7 @@ class ControllerNode(Node):
         self.samples = 0
         self.received = 0
         self.non_finite = 0
+        self.law_time = LatencyHistogram(bin_s=1e-6, max_s=0.01)   # one law step [s]
         self._links: dict[int, tuple] = {}
         self._motors: dict[int, tuple] = {}
         self._last: tuple[int, MotorCommand, ControllerState] | None = None
@@ -196,7 +200,9 @@ class ControllerNode(Node):
             self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
                                    'after the watchdog tripped (a restarted plant?)')
         q, dq = links
+        started = time.perf_counter()
         out = self.law.step(from_ns(ns), q, dq, *motors)
+        self.law_time.add(time.perf_counter() - started)
         if not all(np.all(np.isfinite(u)) for u in out.u_m):
             self.non_finite += 1
             self.get_logger().error(f'the law gave a non-finite command at {wire.seconds_text(ns)}:'
@@ -298,8 +304,14 @@ class ControllerNode(Node):
             'watchdog_trips': wd.trips, 'zero_commands': self.zero_commands,
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
+            **{f'law_step_{k[:-3]}_us': v * 1e3 for k, v in self.law_step_ms().items()},
         }
         return diagnostic_status('controller', level, message, values)
+
+    def law_step_ms(self) -> dict[str, float]:
+        """p50, p99 and max of one law step in this process so far [ms] (nan before any)."""
+        summary = self.law_time.summary_ms()
+        return {k: summary[k] for k in ('p50_ms', 'p99_ms', 'max_ms')}
 
     def publish_diagnostics(self) -> None:
         if self.watchdog.armed and not self.watchdog.tripped:
@@ -313,7 +325,9 @@ class ControllerNode(Node):
                                f'message(s){f" ({reasons})" if reasons else ""}; '
                                f'{self.non_finite} non-finite command(s) replaced; watchdog '
                                f'tripped {self.watchdog.trips} time(s), {self.zero_commands} '
-                               'zero command(s)')
+                               'zero command(s); law step ' + ', '.join(
+                                   f'{k[:-3]} {v * 1e3:.1f} us'
+                                   for k, v in self.law_step_ms().items()))
 
     def state_message(self, header, out: LawOutput) -> ControllerState:
         s = ControllerState()
