@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import RobustLaw
 from rlfj_control.nodes import wire
-from rlfj_control.nodes.controller import ControllerNode
+from rlfj_control.nodes.controller import LAW_COST_SAMPLES, ControllerNode
 from rlfj_control.nodes.fault_injector import (FaultInjectorNode, parse_schedule_entry,
                                                request_problem)
 from rlfj_control.core.params import ParameterError
@@ -134,6 +134,28 @@ def test_fault_service_over_dds(ros):
     assert res.success and 'not failed' in res.message    # no plant announced the failure
     injector.destroy_node()
     client_node.destroy_node()
+
+
+def test_controller_warns_when_its_law_is_too_slow_for_its_rate(controller):
+    """The law's own timing against the period, after LAW_COST_SAMPLES steps: the paper's law
+    (some 20 us a step) at 1 kHz is fine; the same law at 1 MHz (a 1 us period) is not, and the
+    warning says by how much and what to change."""
+    def answer(ks):
+        for k in ks:
+            controller.on_links(links(k * 1_000_000))
+            controller.on_motors(motors(k * 1_000_000))
+
+    answer(range(1, LAW_COST_SAMPLES))
+    assert controller.law_cost_warning() is None          # not judged yet
+    answer([LAW_COST_SAMPLES])
+    assert controller.law_cost_warning() is None, controller.law_step_ms()
+    controller.set_parameters([Parameter('rate_hz', value=1e6)])
+    answer(range(LAW_COST_SAMPLES + 1, 2 * LAW_COST_SAMPLES))
+    assert controller.law_cost_warning() is None          # a new law: timed afresh
+    answer([2 * LAW_COST_SAMPLES])
+    warning = controller.law_cost_warning()
+    assert warning is not None and f'p99 of {LAW_COST_SAMPLES} steps' in warning
+    assert 'period of rate_hz 1e+06' in warning and 'core.sampled' in warning
 
 
 def test_controller_warns_at_start_up_when_gains_cannot_be_realised_at_its_rate():

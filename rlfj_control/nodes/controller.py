@@ -17,7 +17,9 @@ resumes with the next valid sample, and after a trip a stamp older than before s
 time base (a restarted plant). /diagnostics (1 Hz) carries the counts and the state: ERROR while
 the watchdog holds zero torque, WARN while rejections are recent or before the first sample;
 and the time one step of the law takes in this process (p50, p99, max, in us), to hold against
-the sample period on the machine the controller runs on (the exit line gives the same).
+the sample period on the machine the controller runs on (the exit line gives the same). When
+that p99 exceeds half the period (after LAW_COST_SAMPLES steps) the node says so in its log,
+once a minute at most: a realtime loop at that rate cannot keep up on this machine.
 """
 from __future__ import annotations
 
@@ -46,6 +48,8 @@ from rlfj_msgs.msg import ControllerState, MotorCommand
 MAX_UNPAIRED = 100   # samples kept while waiting for the other half of a snapshot
 LOG_THROTTLE_S = 1.0  # rejections of one reason are logged at most this often
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'   # rmw's name for an endpoint of a node not yet known
+LAW_COST_SAMPLES = 500   # law steps timed before their cost is held against the period
+LAW_COST_SHARE = 0.5     # a p99 law step above this share of the period is warned about
 
 
 class ControllerNode(Node):
@@ -67,7 +71,6 @@ class ControllerNode(Node):
         self.samples = 0
         self.received = 0
         self.non_finite = 0
-        self.law_time = LatencyHistogram(bin_s=1e-6, max_s=0.01)   # one law step [s]
         self._links: dict[int, tuple] = {}
         self._motors: dict[int, tuple] = {}
         self._last: tuple[int, MotorCommand, ControllerState] | None = None
@@ -92,6 +95,7 @@ class ControllerNode(Node):
         self.joints = list(p['joints'])
         self.motors = wire.motor_names(self.joints)
         self.law = make_law(p)
+        self.law_time = LatencyHistogram(bin_s=1e-6, max_s=0.01)   # one step of this law [s]
         if self.watchdog is None:
             self.watchdog = Watchdog(p['watchdog_s'])
         elif self.watchdog.timeout_s != p['watchdog_s']:
@@ -313,7 +317,26 @@ class ControllerNode(Node):
         summary = self.law_time.summary_ms()
         return {k: summary[k] for k in ('p50_ms', 'p99_ms', 'max_ms')}
 
+    def law_cost_warning(self) -> str | None:
+        """The warning for a law too slow for rate_hz here (see the module docstring), or None."""
+        n = self.law_time.count
+        if n < LAW_COST_SAMPLES:
+            return None
+        rate = self.params['rate_hz']
+        period_us = 1e6 / rate
+        p99_us = self.law_time.percentile(99) * 1e6
+        if p99_us <= LAW_COST_SHARE * period_us:
+            return None
+        return (f'one law step takes {p99_us:.0f} us (p99 of {n} steps), more than '
+                f'{LAW_COST_SHARE:.0%} of the {period_us:.0f} us period of rate_hz {rate:g}: a '
+                'realtime loop at this rate misses periods on this machine (a lockstep one '
+                'runs slower than real time); give the controller a core of its own, or lower '
+                'rate_hz and check the gains at it (python -m rlfj_control.core.sampled '
+                'PARAMS_FILE)')
+
     def publish_diagnostics(self) -> None:
+        if (warning := self.law_cost_warning()) is not None:
+            self.get_logger().warn(warning, throttle_duration_sec=60.0)
         if self.watchdog.armed and not self.watchdog.tripped:
             self.note_source()
         self.pub_diag.publish(diagnostic_array(self, [self.diagnostics(time.monotonic())]))
