@@ -36,6 +36,12 @@ import numpy as np
 from benchmarks.system import (CONFIG, ROOT, Proc, counts, law_step_figures, loop_figures,
                                node_env, node_pids, sample_nodes, with_joints, write_params)
 from benchmarks.procs import conditions
+from rlfj_control.nodes.common import DEFAULT_WAIT, WAIT_ENV
+
+
+def wait_text() -> str:
+    """How the plant and the controller wait in this run (RLFJ_WAIT)."""
+    return os.environ.get(WAIT_ENV, DEFAULT_WAIT)
 
 TARGETS = {
     'realtime_latency_p99_ms': 1.0,
@@ -240,12 +246,15 @@ def run_law(steps: int) -> None:
 
 
 # --- 3. lockstep ---------------------------------------------------------------------------
-def lockstep_run(workdir: Path, config: Path, n: int, seconds: float) -> dict:
+def lockstep_run(workdir: Path, config: Path, n: int, seconds: float,
+                 wait: str | None = None) -> dict:
     data = with_joints(config, n, plant={'mode': 'lockstep', 'duration_s': float(seconds),
                                          'start_subscribers': 1},
                        controller={'watchdog_s': 1.0})
     params = write_params(data, workdir / f'lockstep_{config.stem}_{n}.yaml')
     env = node_env(workdir)
+    if wait is not None:
+        env[WAIT_ENV] = wait
     argv = ['--ros-args', '--params-file', str(params)]
     controller = Proc(['controller', *argv], env)
     plant = Proc(['plant', *argv], env)
@@ -263,14 +272,19 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
     target = TARGETS['lockstep_real_time_factor']
     cap = FLOOR.get(('events', 'shm', 'lockstep'), {}).get('round_trips_per_s')
     system_cap = FLOOR.get(('events', 'shm', 'lockstep', 'system'), {}).get('round_trips_per_s')
-    for label, config, n in (('paper', CONFIG / 'paper.yaml', 1),
-                             ('paper', CONFIG / 'paper.yaml', 2),
-                             ('paper', CONFIG / 'paper.yaml', 7),
-                             ('tuned', CONFIG / 'tuned.yaml', 1)):
-        r = lockstep_run(workdir, config, n, seconds)
+    other = 'block' if wait_text() == 'poll' else 'poll'
+    for label, config, n, wait in (('paper', CONFIG / 'paper.yaml', 1, None),
+                                   ('paper', CONFIG / 'paper.yaml', 2, None),
+                                   ('paper', CONFIG / 'paper.yaml', 7, None),
+                                   ('tuned', CONFIG / 'tuned.yaml', 1, None),
+                                   ('paper', CONFIG / 'paper.yaml', 1, other)):
+        r = lockstep_run(workdir, config, n, seconds, wait)
+        if wait is not None:
+            label = f'{label},wait {wait}'     # for comparison: the other wait mode
         cond = {'config': config.name, 'model': 'single_link', 'joints': n,
                 'simulated_s': r['sim_s'], 'wall_s': r['wall_s'], 'executor': 'events',
-                'transport': 'shm', 'recorder': 'no', 'load': load_text()}
+                'transport': 'shm', 'wait': wait or wait_text(), 'recorder': 'no',
+                'load': load_text()}
         extra = {'latency_p50_ms': r['latency_p50_ms'], 'latency_p99_ms': r['latency_p99_ms']}
         if cap:
             extra['floor_cap_rtf'] = cap / 1000.0
@@ -336,7 +350,7 @@ def realtime_run(workdir: Path, label: str, config: Path, seconds: float,
     wall = ats[-1]
     cpu = {n: (samples[wall][n]['cpu_s'] - first[n]['cpu_s']) / wall for n in pids}
     cond = {'config': config.name, 'mode': 'realtime', 'rate_hz': 1000, 'joints': 1,
-            'seconds': seconds, 'executor': 'events', 'transport': 'shm',
+            'seconds': seconds, 'executor': 'events', 'transport': 'shm', 'wait': wait_text(),
             'nodes': 'plant, controller, fault_injector, recorder (every topic)',
             'cpu_cores_used': {n: round(c, 2) for n, c in cpu.items()}, 'load': load}
     print(f"      plant: {loop['commands']} commands, {loop.get('missed_periods')} missed, "

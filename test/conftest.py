@@ -47,11 +47,14 @@ def executable(name: str) -> str:
     return path
 
 
-def run_command(argv: list[str], timeout: float, log: Path) -> subprocess.CompletedProcess:
-    """Run a command to completion, its output to ``log`` (printed when a test fails)."""
+def run_command(argv: list[str], timeout: float, log: Path,
+                env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """Run a command to completion, its output to ``log`` (printed when a test fails); ``env``:
+    variables added to this process's environment."""
     with open(log, 'w') as out:
         proc = subprocess.run(argv, stdout=out, stderr=subprocess.STDOUT, timeout=timeout,
-                              stdin=subprocess.DEVNULL)
+                              stdin=subprocess.DEVNULL,
+                              env=None if env is None else {**os.environ, **env})
     print(log.read_text()[-20000:])
     return proc
 

@@ -10,6 +10,8 @@ import numpy as np
 import yaml
 
 from rlfj_control.bag.reader import FAILED, RESTORED, read_bag, read_mcap_independent
+from rlfj_control.core.config import node_params
+from rlfj_sim.offline import simulate
 
 from conftest import CONFIG, executable, run_command
 
@@ -86,3 +88,23 @@ def test_scheduled_failure_and_restore(tmp_path):
     failed = (ms.stamp > 0.5) & (ms.stamp <= 1.5)
     assert np.all(tau2[failed] == 0.0)
     assert np.count_nonzero(tau2[ms.stamp > 1.5]) == np.count_nonzero(ms.stamp > 1.5)
+
+
+def test_wait_modes_change_the_speed_not_the_run(tmp_path):
+    """RLFJ_WAIT: the plant and the controller poll their executors (default) or sleep in
+    them ('block'); either way the lockstep run is the offline run, and every node ends as
+    usual. Only the loop's two ends poll."""
+    config = short_config(tmp_path, duration_s=1.0)
+    trace = simulate(node_params(config, 'plant'), node_params(config, 'controller'))
+    for wait, pollers in (('poll', ['controller', 'plant']), ('block', [])):
+        bag = tmp_path / f'bag_{wait}'
+        log = tmp_path / f'log_{wait}'
+        proc = run_command([executable('bringup'), '--bag', str(bag), '--fail', 'none',
+                            '--params-file', str(config)], timeout=120, log=log,
+                           env={'RLFJ_WAIT': wait})
+        assert proc.returncode == 0
+        polling = re.findall(r'\[(\w+)\] \[INFO\].*RLFJ_WAIT=poll: polling', log.read_text())
+        assert sorted(polling) == pollers, wait
+        data = read_bag(bag, require=('/joint_states', '/motor_commands'))
+        assert data.joint_states.position.shape == trace.q().shape
+        assert np.max(np.abs(data.joint_states.position - trace.q())) <= 1e-9

@@ -517,16 +517,20 @@ def test_reindex_reads_up_to_the_last_complete_chunk(tmp_path):
         reindex(bag)
 
 
-def test_unknown_executor_in_the_environment_is_one_line_not_a_traceback():
+@pytest.mark.parametrize('variable, value, line', [
+    ('RLFJ_EXECUTOR', 'fast', "executor 'fast': expected one of single, events"),
+    ('RLFJ_WAIT', 'spin', "wait 'spin': expected one of poll, block"),
+])
+def test_unknown_executor_or_wait_in_the_environment_is_one_line_not_a_traceback(variable, value,
+                                                                                  line):
     from helpers import child_env
     proc = subprocess.run([sys.executable, '-m', CONTROLLER, '--ros-args', '--params-file',
                            str(CONFIG / 'tuned.yaml')], cwd=ROOT,
-                          env=child_env({'RLFJ_EXECUTOR': 'fast'}), capture_output=True,
+                          env=child_env({variable: value}), capture_output=True,
                           text=True, timeout=60)
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert proc.returncode == 2, proc.stderr
-    assert lines == ["[ERROR] environment variable RLFJ_EXECUTOR: executor 'fast': expected one "
-                     "of single, events"], proc.stderr
+    assert lines == [f'[ERROR] environment variable {variable}: {line}'], proc.stderr
 
 
 def test_plant_waits_for_the_fault_publisher_and_takes_its_earlier_request(

@@ -149,8 +149,12 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     return values
 
 
-def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
+              in_loop: bool = False) -> int:
     """init, build the node, spin until Ctrl-C / SIGTERM / the node sets ``done``, clean up.
+
+    ``in_loop``: the node is one end of the control loop (plant, controller): such a node polls
+    its executor instead of sleeping in it, unless RLFJ_WAIT=block (see WAIT_ENV).
 
     SIGINT and SIGTERM only ask the loop to stop (rclpy's own handlers would shut the context
     down under the node's feet): the node then still has its context, so a node with a
@@ -176,15 +180,24 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) 
     node = None
     status = 0
     try:
-        try:
-            executor = make_executor(os.environ.get(EXECUTOR_ENV, DEFAULT_EXECUTOR))
-        except ValueError as exc:
-            print(f'[ERROR] environment variable {EXECUTOR_ENV}: {exc}', file=sys.stderr)
-            return 2
+        choices = {}
+        for env, default, parse in ((EXECUTOR_ENV, DEFAULT_EXECUTOR, make_executor),
+                                    (WAIT_ENV, DEFAULT_WAIT, wait_mode)):
+            try:
+                choices[env] = parse(os.environ.get(env, default))
+            except ValueError as exc:
+                print(f'[ERROR] environment variable {env}: {exc}', file=sys.stderr)
+                return 2
+        executor = choices[EXECUTOR_ENV]
+        poll = in_loop and choices[WAIT_ENV] == 'poll'
         node = make_node()
         executor.add_node(node)
+        if poll:
+            node.get_logger().info(f'{WAIT_ENV}=poll: polling for messages instead of '
+                                   f'sleeping ({WAIT_ENV}=block sleeps)')
+        timeout_s = 0.0 if poll else 0.1
         while rclpy.ok() and not stop and not getattr(node, 'done', False):
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=timeout_s)
         status = getattr(node, 'exit_status', 0)
         if hasattr(node, 'drain_counter'):
             _drain(executor, node)
@@ -217,6 +230,25 @@ EXECUTORS = ('single', 'events')
 # round trip faster than the SingleThreadedExecutor. RLFJ_EXECUTOR=single selects the other.
 EXECUTOR_ENV = 'RLFJ_EXECUTOR'
 DEFAULT_EXECUTOR = 'events'
+# How the plant and the controller wait for their next message: 'poll' (default: spin_once with
+# a zero timeout, in a loop) or 'block' (sleep in spin_once until something arrives). On this
+# machine a process that slept for a millisecond pays tens of us before its first work (the
+# benchmark's floor_wake_cost_us), and the controller's law took 3x its hot-loop time in the
+# node. Polling keeps both ends of the loop awake: the EventsExecutor's zero-timeout spin_once
+# returns after about 60 us here, 0.2 cores when idle (the single-threaded executor's spins:
+# 0.6 cores). Measured (README, Benchmarks): a lockstep real-time factor 30-50 % higher, and in
+# realtime a p99 latency and missed periods mostly lower. The recorder and the fault injector
+# block.
+WAIT_ENV = 'RLFJ_WAIT'
+WAITS = ('poll', 'block')
+DEFAULT_WAIT = 'poll'
+
+
+def wait_mode(kind: str) -> str:
+    """'poll' or 'block' (RLFJ_WAIT); ValueError naming the choices otherwise."""
+    if kind not in WAITS:
+        raise ValueError(f"wait {kind!r}: expected one of {', '.join(WAITS)}")
+    return kind
 
 
 class CountedPublisher:

@@ -373,7 +373,7 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> int:
-    return spin_node(ControllerNode, args)
+    return spin_node(ControllerNode, args, in_loop=True)
 
 
 if __name__ == '__main__':

@@ -367,7 +367,7 @@ class PlantNode(Node):
 
 
 def main(args=None) -> int:
-    return spin_node(PlantNode, args)
+    return spin_node(PlantNode, args, in_loop=True)
 
 
 if __name__ == '__main__':
