@@ -148,7 +148,7 @@ def test_controller_warns_when_its_law_is_too_slow_for_its_rate(controller):
     answer(range(1, LAW_COST_SAMPLES))
     assert controller.law_cost_warning() is None          # not judged yet
     answer([LAW_COST_SAMPLES])
-    assert controller.law_cost_warning() is None, controller.law_step_ms()
+    assert controller.law_cost_warning() is None, controller.law_step_us()
     controller.set_parameters([Parameter('rate_hz', value=1e6)])
     answer(range(LAW_COST_SAMPLES + 1, 2 * LAW_COST_SAMPLES))
     assert controller.law_cost_warning() is None          # a new law: timed afresh

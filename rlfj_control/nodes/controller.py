@@ -308,14 +308,14 @@ class ControllerNode(Node):
             'watchdog_trips': wd.trips, 'zero_commands': self.zero_commands,
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
-            **{f'law_step_{k[:-3]}_us': v * 1e3 for k, v in self.law_step_ms().items()},
+            **{f'law_step_{k}_us': v for k, v in self.law_step_us().items()},
         }
         return diagnostic_status('controller', level, message, values)
 
-    def law_step_ms(self) -> dict[str, float]:
-        """p50, p99 and max of one law step in this process so far [ms] (nan before any)."""
+    def law_step_us(self) -> dict[str, float]:
+        """p50, p99 and max of one law step in this process so far [us] (nan before any)."""
         summary = self.law_time.summary_ms()
-        return {k: summary[k] for k in ('p50_ms', 'p99_ms', 'max_ms')}
+        return {k: summary[f'{k}_ms'] * 1e3 for k in ('p50', 'p99', 'max')}
 
     def law_cost_warning(self) -> str | None:
         """The warning for a law too slow for rate_hz here (see the module docstring), or None."""
@@ -324,7 +324,7 @@ class ControllerNode(Node):
             return None
         rate = self.params['rate_hz']
         period_us = 1e6 / rate
-        p99_us = self.law_time.percentile(99) * 1e6
+        p99_us = self.law_step_us()['p99']
         if p99_us <= LAW_COST_SHARE * period_us:
             return None
         return (f'one law step takes {p99_us:.0f} us (p99 of {n} steps), more than '
@@ -349,8 +349,7 @@ class ControllerNode(Node):
                                f'{self.non_finite} non-finite command(s) replaced; watchdog '
                                f'tripped {self.watchdog.trips} time(s), {self.zero_commands} '
                                'zero command(s); law step ' + ', '.join(
-                                   f'{k[:-3]} {v * 1e3:.1f} us'
-                                   for k, v in self.law_step_ms().items()))
+                                   f'{k} {v:.1f} us' for k, v in self.law_step_us().items()))
 
     def state_message(self, header, out: LawOutput) -> ControllerState:
         s = ControllerState()
