@@ -252,9 +252,7 @@ def lockstep_run(workdir: Path, config: Path, n: int, seconds: float,
                                          'start_subscribers': 1},
                        controller={'watchdog_s': 1.0})
     params = write_params(data, workdir / f'lockstep_{config.stem}_{n}.yaml')
-    env = node_env(workdir)
-    if wait is not None:
-        env[WAIT_ENV] = wait
+    env = node_env(workdir, wait=wait)
     argv = ['--ros-args', '--params-file', str(params)]
     controller = Proc(['controller', *argv], env)
     plant = Proc(['plant', *argv], env)

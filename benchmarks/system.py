@@ -59,11 +59,14 @@ def write_params(data: dict, path: Path) -> Path:
     return path
 
 
-def node_env(workdir: Path, executor: str | None = None) -> dict:
-    """The nodes' environment: this run's domain, localhost, bringup's transports."""
+def node_env(workdir: Path, executor: str | None = None, wait: str | None = None) -> dict:
+    """The nodes' environment: this run's domain, localhost, bringup's transports; the
+    executor (RLFJ_EXECUTOR) and the loop's wait mode (RLFJ_WAIT) where given."""
     env = localhost_transport_env(os.environ, workdir)
     if executor:
         env['RLFJ_EXECUTOR'] = executor
+    if wait:
+        env['RLFJ_WAIT'] = wait
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
