@@ -344,4 +344,4 @@ def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.nd
     Y = links.regressor_b(q, dq, v, a)
     terms = np.sqrt(Y * Y + sigma) * rb.delta_theta
     per_joint = np.add.accumulate(terms, axis=-1)[..., -1]
-    return np.sqrt((per_joint * per_joint).sum(axis=-1) + sigma)   # ndarray.sum: np.sum unwrapped
+    return np.sqrt(np.add.reduce(per_joint * per_joint, -1) + sigma)   # ndarray.sum, unwrapped

@@ -107,17 +107,25 @@ def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
 
 
 @functools.lru_cache(maxsize=None)
-def _stencil_steps(n: int, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The stencil of :func:`_derivative_stencil` as signs: along the state velocity (m,)
-    (0, +1, -1, 0, ...), and in dq_j (m, n) (+/-1 in rows 3 + 2j, 4 + 2j)."""
+def _stencil_steps(n: int, with_jacobian: bool, h: float, d: float, t_ndim: int,
+                   q_ndim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The steps of :func:`_derivative_stencil`, shaped to broadcast: along the state velocity,
+    h (0, +1, -1, 0, ...) as (m, 1, ..., 1) for t (t_ndim axes, at least q's) and for q
+    (q_ndim axes); in dq_j, d (+/-1 in rows 3 + 2j, 4 + 2j) as (m, 1, ..., n), or None. Made
+    once per shape: the same products h * sign the stencil multiplies by."""
     m = 3 + 2 * n if with_jacobian else 3
     along = np.zeros(m)
-    along[1], along[2] = 1.0, -1.0
+    along[1], along[2] = h, -h
     in_dq = np.zeros((m, n))
     for j in range(n if with_jacobian else 0):
-        in_dq[3 + 2 * j, j], in_dq[4 + 2 * j, j] = 1.0, -1.0
-    along.flags.writeable = in_dq.flags.writeable = False
-    return along, in_dq
+        in_dq[3 + 2 * j, j], in_dq[4 + 2 * j, j] = d, -d
+    steps = (along.reshape((m,) + (1,) * max(t_ndim, q_ndim)),
+             along.reshape((m,) + (1,) * q_ndim),
+             in_dq.reshape((m,) + (1,) * (q_ndim - 1) + (n,)) if with_jacobian else None)
+    for a in steps:
+        if a is not None:
+            a.flags.writeable = False
+    return steps
 
 
 def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
@@ -130,15 +138,12 @@ def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
     and DQ (m, ..., n); T (m, 1, ..., 1) (or t's shape): the times are common to the batch, so
     q_d(T) is evaluated once per stencil point, not once per batch element.
     """
-    n = q.shape[-1]
-    steps = _stencil_steps(n, with_jacobian)                             # (m,), (m, n)
-    m = len(steps[0])
-    T = t + h * steps[0].reshape((m,) + (1,) * max(np.ndim(t), q.ndim))
-    lead = (m,) + (1,) * q.ndim
-    Q = q + h * steps[0].reshape(lead) * dq
-    DQ = dq + h * steps[0].reshape(lead) * ddq
+    along_t, along, in_dq = _stencil_steps(q.shape[-1], with_jacobian, h, d, np.ndim(t), q.ndim)
+    T = t + along_t
+    Q = q + along * dq
+    DQ = dq + along * ddq
     if with_jacobian:
-        DQ = DQ + d * steps[1].reshape((m,) + (1,) * (q.ndim - 1) + (n,))
+        DQ = DQ + in_dq
     return T, Q, DQ
 
 
@@ -178,7 +183,8 @@ class _CommandLimit:
         lim = self.command_limit
         if lim is None:
             return out
-        out.u_m = tuple(np.clip(u, -L, L) if L > 0.0 else u for u, L in zip(out.u_m, lim))
+        out.u_m = tuple(np.minimum(np.maximum(u, -L), L) if L > 0.0 else u   # np.clip, faster
+                        for u, L in zip(out.u_m, lim))
         return out
 
 
@@ -296,6 +302,15 @@ class RobustLaw(_CommandLimit):
 # =============================================================================================
 # derivative_mode 'model': the design as the analysis intends
 # =============================================================================================
+
+def _pair(x_1, x_2) -> np.ndarray:
+    """(x_1, x_2) of shape (..., n) as one array (..., 2, n): np.stack(axis=-2), faster."""
+    x_1 = np.asarray(x_1, float)
+    out = np.empty(x_1.shape[:-1] + (2,) + x_1.shape[-1:])
+    out[..., 0, :] = x_1
+    out[..., 1, :] = x_2
+    return out
+
 
 def _soft_limit(x: np.ndarray, limit: float) -> np.ndarray:
     """x / (1 + (x / L)^4)^(1/4): smooth (C-infinity), odd, |.| < L, and x to within
@@ -446,6 +461,7 @@ class ModelDerivativeLaw(_CommandLimit):
         self.k_I = 0.0          # link-level integral gain k_I_L [1/s]
         self._xI = None         # (x_I, t_k, e_L(t_k)): int e_L dt since the end of the start-up
         self._t0 = None
+        self._past_startup = False  # the last sample's stencil lies after the start-up
         self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
         self.plan = None        # startup_shape 'snap': the SnapPlan of the a0 part of e_s
 
@@ -473,11 +489,12 @@ class ModelDerivativeLaw(_CommandLimit):
                    p['robust_slope_max'])
 
     # --- smooth norms (3.45) over the last axis ------------------------------------------------
+    # np.add.reduce is what ndarray.sum calls (same sum), without its Python wrapper
     def _ns(self, y):
-        return np.sqrt((y * y).sum(axis=-1) + self.sigma)
+        return np.sqrt(np.add.reduce(y * y, -1) + self.sigma)
 
     def _nm(self, y):
-        return np.sqrt((y * y).sum(axis=-1) + self.sigma) - self._root_sigma
+        return np.sqrt(np.add.reduce(y * y, -1) + self.sigma) - self._root_sigma
 
     def _robust(self, y, rho, eps, slope_max=0.0):
         """y rho_s^2 / (rho_s ||y||_m + eps + rho_s^2 / s_max): (3.44) with rho_s in the
@@ -568,7 +585,7 @@ class ModelDerivativeLaw(_CommandLimit):
     def _reference(self, t):
         """q_d' = q_d - e_s and its first two derivatives at the times t (..., 1)."""
         q_d, dq_d, ddq_d, _ = self.trajectory(t)
-        if self._start is None or self.startup_s <= 0.0:
+        if self._start is None or self.startup_s <= 0.0 or self._past_startup:
             return q_d, dq_d, ddq_d
         T = self.startup_s
         tau = t - self._t0
@@ -600,16 +617,17 @@ class ModelDerivativeLaw(_CommandLimit):
         n = self.n
         q = np.asarray(q, float)
         dq = np.asarray(dq, float)
-        qm = np.stack((np.asarray(q_m1, float), np.asarray(q_m2, float)), axis=-2)  # (..., 2, n)
-        dqm = np.stack((np.asarray(dq_m1, float), np.asarray(dq_m2, float)), axis=-2)
+        qm = _pair(q_m1, q_m2)                                              # (..., 2, n)
+        dqm = _pair(dq_m1, dq_m2)
         inv_g = self.inv_gamma
         z = qm - q[..., None, :] * inv_g
         dz = dqm - dq[..., None, :] * inv_g
+        q_d, dq_d, ddq_d, dddq_d = self.trajectory(t)
         if (self.k_I > 0.0 and self._t0 is not None and (self._replanned or not self.corrected)
                 and t >= self._t0 + self.startup_s):      # int e_L dt after the start-up
             x_I = (np.zeros_like(q) if self._xI is None
                    else self._xI[0] + (t - self._xI[1]) * self._xI[2])
-            self._xI = (x_I, t, self.trajectory(t)[0] - q)
+            self._xI = (x_I, t, q_d - q)
         if self.corrected:
             self._acc_residual = 0.0
             model_acc = self._acc_hat(q, dq, z)
@@ -621,16 +639,18 @@ class ModelDerivativeLaw(_CommandLimit):
                     self._replanned = True
                     self._t0 = None
             self._prev = (t, dq.copy(), model_acc)
-        ddq_hat = self._acc_hat(q, dq, z)
+            ddq_hat = model_acc + self._acc_residual         # = self._acc_hat(q, dq, z)
+        else:
+            ddq_hat = self._acc_hat(q, dq, z)
+        h, d = self.FD_STEP_S, self.FD_STEP_DQ
         if self._t0 is None:            # first sample: the start-up reference
-            self._t0 = t
-            q_d0, dq_d0, ddq_d0, dddq_d0 = self.trajectory(t)
-            h = self.FD_STEP_S          # model link jerk: d/dt ddq_hat along the state velocity
+            self._t0 = t                # model link jerk: d/dt ddq_hat along the state velocity
             ddq_p, ddq_m = (self._acc_hat(q + sg * h * dq, dq + sg * h * ddq_hat, z + sg * h * dz)
                             for sg in (1.0, -1.0))
-            self._start = (q_d0 - q, dq_d0 - dq, ddq_d0 - ddq_hat,
-                           dddq_d0 - (ddq_p - ddq_m) / (2.0 * h))
-        h, d = self.FD_STEP_S, self.FD_STEP_DQ
+            self._start = (q_d - q, dq_d - dq, ddq_d - ddq_hat,
+                           dddq_d - (ddq_p - ddq_m) / (2.0 * h))
+        # every stencil time (within 2 h of t) past the start-up: _reference skips its test
+        self._past_startup = t - self._t0 >= self.startup_s + 3.0 * h
         T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
         QM = np.empty((T.shape[0],) + qm.shape)
         QM[:] = qm
@@ -660,7 +680,6 @@ class ModelDerivativeLaw(_CommandLimit):
         v_pi = self._robust(Pi, rho_pi, self.eps_pi, self.slope_max[2])
         u_m = w_hat_pi + self.k_pi * self.gamma_2 * Pi + v_pi                 # (3.15)
         r_L = r_all[0]
-        q_d, dq_d, _, _ = self.trajectory(t)
         flat = eta.shape[:-2] + (-1,)
         x_norm = (_sumsq(r_L) + _sumsq(eta.reshape(flat)) + _sumsq(Pi.reshape(flat))) ** 0.5
         def vec(y):                     # (y_1, y_2) of (..., 2, n)
