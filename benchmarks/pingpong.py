@@ -4,8 +4,10 @@
 with an rlfj_msgs/MotorCommand on /bench_pong carrying the same stamp (what the controller
 does, without the law). ``python -m benchmarks.pingpong ping --mode rate|lockstep`` is the
 plant's side: 'rate' publishes at a fixed rate from a timer and measures each round trip
-(publish to the answer's arrival); 'lockstep' publishes the next sample when the answer to
-the previous one has arrived and counts round trips per second. The ping prints one JSON line.
+(publish to the answer's arrival) and the time of the publish call itself, to the echo (a
+reader that sleeps between messages) and to a topic nobody reads; 'lockstep' publishes the
+next sample when the answer to the previous one has arrived and counts round trips per
+second. The ping prints one JSON line.
 Both use the nodes' stream QoS and the executor named by --executor (see benchmarks.executors).
 
 ``--messages system`` sends what the system sends per sample, without its work: the ping
@@ -25,6 +27,7 @@ import numpy as np
 
 PING, PONG = '/bench_ping', '/bench_pong'
 MOTORS, CLOCK, STATE = '/bench_ping_motors', '/bench_clock', '/bench_pong_state'
+UNREAD = '/bench_unread'        # a topic nobody reads: the publish call without a delivery
 
 
 def main(argv=None) -> int:
@@ -97,6 +100,8 @@ def main(argv=None) -> int:
             motor_pub = node.create_publisher(JointState, MOTORS, STREAM_QOS)
             clock_pub = node.create_publisher(Clock, CLOCK, STREAM_QOS)
         stop_pub = node.create_publisher(JointState, PING + '_stop', STREAM_QOS)
+        unread_pub = node.create_publisher(JointState, UNREAD, STREAM_QOS)
+        publish_ns = {'reader': [], 'none': []}     # rate mode: the publish call's own time
         total = int(round(args.seconds * args.rate_hz)) if args.mode == 'rate' else None
         sent_at = {}
         rtt = []
@@ -108,6 +113,11 @@ def main(argv=None) -> int:
             set_stamp(msg.header.stamp, k * 1_000_000)
             sent_at[k] = time.perf_counter_ns()
             pub.publish(msg)
+            if args.mode == 'rate':
+                publish_ns['reader'].append(time.perf_counter_ns() - sent_at[k])
+                t0 = time.perf_counter_ns()
+                unread_pub.publish(msg)
+                publish_ns['none'].append(time.perf_counter_ns() - t0)
             if system:
                 m = JointState(name=motors, position=[0.1 * k] * len(motors),
                                velocity=[0.2] * len(motors), effort=[0.0] * len(motors))
@@ -179,6 +189,9 @@ def main(argv=None) -> int:
             # a missed control period, for a loop that does no work
             late = int(np.count_nonzero(ms > 1e3 / args.rate_hz)) + sent - len(rtt)
             out.update(rate_hz=args.rate_hz, late_percent=100.0 * late / max(sent, 1))
+            for key, ns in publish_ns.items():
+                us = np.array(ns, dtype=float) * 1e-3
+                out[f'publish_{key}_p50_us'] = float(np.median(us)) if len(us) else float('nan')
         else:
             out.update(round_trips_per_s=len(rtt) / wall if wall else float('nan'))
         if len(ms):

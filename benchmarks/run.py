@@ -55,6 +55,7 @@ TARGETS = {
 
 RESULTS: list[dict] = []
 FLOOR: dict = {}
+LAW_COST: dict = {}     # (label, joints) -> (law step, plant RK4 step) medians [us], section 2
 
 
 def figure(name: str, value, unit: str, conditions_: dict, target: str = '',
@@ -147,6 +148,9 @@ def run_floor(workdir: Path, seconds: float) -> None:
         figure(f'floor_rtt_p99_ms[{executor},{transport}]', r['rtt_p99_ms'], 'ms', c)
         figure(f'floor_rtt_max_ms[{executor},{transport}]', r['rtt_max_ms'], 'ms', c)
         figure(f'floor_late_percent[{executor},{transport}]', r['late_percent'], '%', c)
+        for key, text in (('reader', 'to one sleeping reader'), ('none', 'to no reader')):
+            figure(f'floor_publish_us[{executor},{transport},{text}]',
+                   r[f'publish_{key}_p50_us'], 'us', {**c, 'statistic': 'median'})
         FLOOR[(executor, transport)] = r
         r = pingpong(workdir, executor, transport, 'lockstep', min(seconds, 5.0))
         figure(f'floor_lockstep_round_trips_per_s[{executor},{transport}]',
@@ -231,6 +235,7 @@ def run_law(steps: int) -> None:
                     'steps': len(us), 'closed loop with the plant': 'yes',
                     'load': load_text()}
             med = float(np.median(us))
+            LAW_COST[(label, n)] = (med, plant_us)
             figure(f'law_step_median_us[{label},n={n}]', med, 'us', cond, f'<= {target:g} us',
                    med <= target, p99_us=float(np.percentile(us, 99)),
                    mean_us=float(us.mean()), plant_step_median_us=plant_us)
@@ -286,8 +291,11 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
         extra = {'latency_p50_ms': r['latency_p50_ms'], 'latency_p99_ms': r['latency_p99_ms']}
         if cap:
             extra['floor_cap_rtf'] = cap / 1000.0
+        work = LAW_COST.get((label, n)) if wait is None else None
         if system_cap:
             extra['system_messages_cap_rtf'] = system_cap / 1000.0
+            if work:       # the loop is sequential: messages, then the law, then the plant
+                extra['system_messages_and_work_cap_rtf'] = 1e3 / (1e6 / system_cap + sum(work))
         figure(f'lockstep_real_time_factor[{label},n={n}]', r['real_time_factor'], 'x', cond,
                f'>= {target:g} (paper, n=1)' if (label, n) == ('paper', 1) else '',
                r['real_time_factor'] >= target if (label, n) == ('paper', 1) else None,
@@ -299,6 +307,10 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
             print(f"      the system's messages without its work allow at most "
                   f'{system_cap / 1000.0:.2f} x ({1e6 / system_cap:.0f} us a step; this run '
                   f"{1e3 * r['wall_s'] / r['sim_s']:.0f} us)")
+        if system_cap and work:
+            print(f"      with the law ({work[0]:.0f} us) and the plant's RK4 step ({work[1]:.0f} us) "
+                  f'of section [2] on top, at most '
+                  f"{extra['system_messages_and_work_cap_rtf']:.2f} x")
 
 
 # --- 4. realtime ---------------------------------------------------------------------------
