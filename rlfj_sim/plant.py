@@ -67,6 +67,7 @@ class Plant:
         self.x = np.array(x0, dtype=float)
         # one plant of one single-link joint: its step runs on Python floats (same arithmetic)
         self._float_model = model.as_floats() if self.x.shape == (6,) else None
+        self._float_limits = tuple(float(v) for v in self.torque_limit)
         self.k = 0
         self.failed = np.zeros((2, self.n), dtype=bool)     # failed[i, j]: actuator i+1, joint j
         zero = np.zeros(self.x.shape[:-1] + (self.n,))
@@ -113,18 +114,22 @@ class Plant:
 
     def step(self, u1: np.ndarray, u2: np.ndarray) -> None:
         """Apply the commands for one sample period and advance the state to t + dt."""
-        lim1, lim2 = self.torque_limit
-        a1 = np.where(self.failed[0], 0.0, np.clip(u1, -lim1, lim1))
-        a2 = np.where(self.failed[1], 0.0, np.clip(u2, -lim2, lim2))
-        self.applied = (a1, a2)
         dist, n = self.disturbances, self.n
         model = self._float_model
         if model is None:
+            lim1, lim2 = self.torque_limit
+            a1 = np.where(self.failed[0], 0.0, np.clip(u1, -lim1, lim1))
+            a2 = np.where(self.failed[1], 0.0, np.clip(u2, -lim2, lim2))
+            self.applied = (a1, a2)
             x = split_state(self.x, n)
             model = self.model
         else:                             # the same expressions on floats
+            lim1, lim2 = self._float_limits
+            a1 = 0.0 if self.failed[0, 0] else min(max(float(u1[0]), -lim1), lim1)
+            a2 = 0.0 if self.failed[1, 0] else min(max(float(u2[0]), -lim2), lim2)
+            self.applied = (np.array([a1]), np.array([a2]))
             x = tuple(self.x.tolist())
-            a1, a2, n = float(a1[0]), float(a2[0]), None
+            n = None
 
         def f(t, x):
             T_L, T_m1, T_m2 = dist(t, n)
