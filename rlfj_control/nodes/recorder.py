@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -145,7 +146,8 @@ class Recorder(Node):
         gone after shutdown), the system's offer, else the subscription's profile."""
         try:
             offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
-        except Exception:  # the context is shut down (Ctrl-C): the graph cannot be asked
+        except (RCLError, InvalidHandle):  # the context is shut down (Ctrl-C) or the node
+            # destroyed: the graph cannot be asked
             offers = []
         return offers or [SYSTEM_OFFERS.get(topic, self._sub_qos[topic])]
 
@@ -194,7 +196,7 @@ class Recorder(Node):
             return
         try:
             self.poll()         # what arrived since the last read
-        except Exception as exc:   # the context is gone (an exit after shutdown)
+        except (RCLError, InvalidHandle) as exc:   # the node is gone (an exit after destroy)
             print(f'[recorder] could not read the last queued messages: {exc}', flush=True)
         self._closed = True
         atexit.unregister(self.close)
