@@ -146,5 +146,14 @@ assert get_package_prefix(\"rlfj_control\") == \"$1/install/rlfj_control\", get_
 assert get_package_prefix(\"rlfj_msgs\") == \"$1/install/rlfj_msgs\", get_package_prefix(\"rlfj_msgs\")
 "' _ "$REPO" || die "the build does not import (see above)"
 
+# Compile the law's kernel into numba's cache next to the installed package (about 20 s the
+# first time; a loop's first sample must not wait for the compiler).
+say "compiling the law kernel (numba cache; about 20 s when it is not cached yet)"
+env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u VIRTUAL_ENV bash -c '
+  set -euo pipefail
+  source "$1/scripts/env.sh"
+  python -c "from rlfj_control.core import law_kernel; law_kernel.warm_up()"
+' _ "$REPO" || die "the law kernel does not compile (see above)"
+
 echo "$src_hash" >"$BUILD_STAMP"
 say "done: source scripts/env.sh to use it"

@@ -97,7 +97,7 @@ def test_capped_robust_term_satisfies_lemma_b1_with_the_enlarged_epsilon(tuned):
     for _ in range(300):
         y = RNG.normal(size=(1, 2)) * RNG.choice([1e-3, 1.0, 30.0])
         rho, eps, cap = RNG.uniform(0.1, 100), RNG.uniform(0.01, 10), RNG.uniform(1, 100)
-        v = law._robust(y, np.array([rho]), eps, cap)[0]
+        v = law.robust_term(y, np.array([rho]), eps, cap)[0]
         slope0 = rho ** 2 / (eps + rho ** 2 / cap)
         assert slope0 <= cap
         assert rho * np.linalg.norm(y) - y[0] @ v <= eps + rho ** 2 / cap + 1e-9

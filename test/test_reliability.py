@@ -298,6 +298,7 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
         by_stamp.setdefault(stamp_ns(mst.header.stamp), [None, None])[1] = mst
     which = []
     answered = set()
+    unseen = 0
     for c in cmds.msgs:
         ns = stamp_ns(c.header.stamp)
         if ns in answered and not any(c.u_m1) and not any(c.u_m2):
@@ -305,7 +306,10 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
         answered.add(ns)
         if ns < 10_000_000:
             continue          # the start (zero errors): both laws give (nearly) the same torque
-        js, mst = by_stamp[ns]
+        js, mst = by_stamp.get(ns, (None, None))
+        if js is None or mst is None:
+            unseen += 1       # the test node fell behind the lockstep loop and lost that state
+            continue
         qm, dqm = np.array(mst.position), np.array(mst.velocity)
         args = (ns / 1e9, np.array(js.position), np.array(js.velocity), qm[:1], dqm[:1],
                 qm[1:], dqm[1:])
@@ -316,6 +320,7 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
         assert match_old or match_new, (ns, got, u_old, u_new)
         which.append('o' if match_old and not match_new else 'n' if match_new else '=')
     trace = ''.join(w for w in which if w != '=')
+    assert unseen < 0.05 * len(cmds.msgs), f'{unseen} of {len(cmds.msgs)} states not seen'
     assert trace.count('o') > 100 and trace.count('n') > 100
     assert trace == 'o' * trace.count('o') + 'n' * trace.count('n')     # one switch
 

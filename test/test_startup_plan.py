@@ -62,7 +62,7 @@ def test_psi_shape_is_unchanged_and_snap_shape_follows_the_plan():
     # the two references differ by exactly the a0 parts: a0 T^2 E against p psi's a0 tau^2 / 2 psi
     from rlfj_control.core.law import _cutoff
     tau = t - law._t0
-    diff = law._reference(t)[0] - psi_law._reference(t)[0]
+    diff = law.reference(t)[0] - psi_law.reference(t)[0]
     np.testing.assert_allclose(diff, -a0 * (T * T * E - 0.5 * tau * tau * _cutoff(tau / T)[0]),
                                atol=1e-12)
 

@@ -6,7 +6,7 @@ Two parts:
   and epsilon (3.22) give Lemma A.1's bound (A.4) on ||x||, its looser form (3.36)-(3.37) of
   Remark 3.3, the bound (3.39) on ||e_L|| and the ultimate ball B_0 (3.35). Where the law
   caps the slope of its robust terms (``robust_slope_max`` s_j of ModelDerivativeLaw), Lemma
-  B.1 holds with eps_j + rho_j^2 / s_j in place of eps_j (law.ModelDerivativeLaw._robust):
+  B.1 holds with eps_j + rho_j^2 / s_j in place of eps_j (law.ModelDerivativeLaw.robust_term):
   epsilon then varies along the run, and the envelope here uses its maximum over the run,
   eps_bar = max_t [epsilon + sum_j rho_j(t)^2 / s_j], which keeps (A.3) true with a constant.
 
@@ -167,12 +167,13 @@ def feedback_parts(law: ModelDerivativeLaw, rec: Recorded):
     y, rho, gamma_2 with the law's own robust term (its slope cap and smooth norm included)."""
     g, g2 = law.gains, rec.gamma_2[:, None]
     s_L, s_eta, s_pi = law.slope_max
-    uL = (g.k_L * g2 * rec.r_L + 2.0 * law._robust(rec.r_L, rec.rho_L, g.eps_L, s_L)) / law.kTL
+    uL = (g.k_L * g2 * rec.r_L
+          + 2.0 * law.robust_term(rec.r_L, rec.rho_L, g.eps_L, s_L)) / law.kTL
     ue = np.stack([g.k_eta[i] * g2 * rec.eta[i]
-                   + law._robust(rec.eta[i], rec.rho_eta[i], g.eps_eta[i], s_eta)
+                   + law.robust_term(rec.eta[i], rec.rho_eta[i], g.eps_eta[i], s_eta)
                    for i in (0, 1)])
     um = np.stack([g.k_pi[i] * g2 * rec.Pi[i]
-                   + law._robust(rec.Pi[i], rec.rho_pi[i], g.eps_pi[i], s_pi)
+                   + law.robust_term(rec.Pi[i], rec.rho_pi[i], g.eps_pi[i], s_pi)
                    for i in (0, 1)])
     return uL, ue, um
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from . import bounds as bnd
 from .model import model_from_params
+from . import law_kernel as kernel
 from .startup import SnapPlan
 from .trajectory import Sinusoid
 
@@ -104,47 +105,6 @@ def trajectory_from_params(p: Mapping) -> Sinusoid:
 def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
     """Bounds of the uncertainty box around ``nominal`` (2.5)-(2.11) from the parameters."""
     return bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
-
-
-@functools.lru_cache(maxsize=None)
-def _stencil_steps(n: int, with_jacobian: bool, h: float, d: float, t_ndim: int,
-                   q_ndim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """The steps of :func:`_derivative_stencil`, shaped to broadcast: along the state velocity,
-    h (0, +1, -1, 0, ...) as (m, 1, ..., 1) for t (t_ndim axes, at least q's) and for q
-    (q_ndim axes); in dq_j, d (+/-1 in rows 3 + 2j, 4 + 2j) as (m, 1, ..., n), or None. Made
-    once per shape: the same products h * sign the stencil multiplies by."""
-    m = 3 + 2 * n if with_jacobian else 3
-    along = np.zeros(m)
-    along[1], along[2] = h, -h
-    in_dq = np.zeros((m, n))
-    for j in range(n if with_jacobian else 0):
-        in_dq[3 + 2 * j, j], in_dq[4 + 2 * j, j] = d, -d
-    steps = (along.reshape((m,) + (1,) * max(t_ndim, q_ndim)),
-             along.reshape((m,) + (1,) * q_ndim),
-             in_dq.reshape((m,) + (1,) * (q_ndim - 1) + (n,)) if with_jacobian else None)
-    for a in steps:
-        if a is not None:
-            a.flags.writeable = False
-    return steps
-
-
-def _derivative_stencil(t, q, dq, ddq, h: float, d: float, with_jacobian: bool):
-    """Points (T, Q, DQ) for central differences of a function of (t, q, dq).
-
-    Row 0 is the centre (t, q, dq); rows 1 and 2 step +/- h along the state velocity
-    (1, dq, ddq), so (f[1] - f[2]) / 2h is df/dt; with ``with_jacobian``, rows 3 + 2j and
-    4 + 2j step dq_j by +/- d, for df/d(dq_j). ``q``, ``dq``, ``ddq`` may carry leading batch
-    axes (..., n); ``t`` is a scalar or an array of as many axes as q. Shapes: Q
-    and DQ (m, ..., n); T (m, 1, ..., 1) (or t's shape): the times are common to the batch, so
-    q_d(T) is evaluated once per stencil point, not once per batch element.
-    """
-    along_t, along, in_dq = _stencil_steps(q.shape[-1], with_jacobian, h, d, np.ndim(t), q.ndim)
-    T = t + along_t
-    Q = q + along * dq
-    DQ = dq + along * ddq
-    if with_jacobian:
-        DQ = DQ + in_dq
-    return T, Q, DQ
 
 
 @dataclass
@@ -312,37 +272,8 @@ def _pair(x_1, x_2) -> np.ndarray:
     return out
 
 
-def _soft_limit(x: np.ndarray, limit: float) -> np.ndarray:
-    """x / (1 + (x / L)^4)^(1/4): smooth (C-infinity), odd, |.| < L, and x to within
-    (x / L)^4 / 4 relative for |x| << L (2.5e-4 at x = 0.18 L); identity for L <= 0."""
-    if limit <= 0.0:
-        return x
-    y = x * (1.0 / limit)
-    y2 = y * y
-    return x / np.sqrt(np.sqrt(1.0 + y2 * y2))
-
-
-def _cutoff(s: np.ndarray):
-    """psi(s) = (1 - s)^5 (1 + 5 s + 10 s^2 + 10 s^3) on [0, 1] (0 after): psi, psi', psi''.
-
-    psi(0) = 1, psi'(0) = 0, psi''(0) = -10, third derivative 0 at s = 0, and every derivative
-    up to the 4th vanishes at s = 1 (the torque, which sees the 4th derivative of the
-    reference, stays continuous). Among (1 - s)^5 (1 + 5 s + c2 s^2 + c3 s^3) this shape
-    (c2 = c3 = 10) gave the smallest nominal open-loop rotor torque for the paper's start
-    (23 N m peak at T = 1 s, against 77 N m for c2 = c3 = 0), docs/design.md.
-
-    For s < 0 the polynomial continues (not clipped at psi(0)): the derivative stencils of a
-    sample at the start-up's first instant reach h before it, and a clipped psi would put a
-    jump of 30 de_L(t0) / T^2 into the third derivative of the reference there, which the
-    nested differences of u_m turned into a 250 N m one-sample kick at the 'corrected' re-plan."""
-    s = np.minimum(s, 1.0)
-    u = 1.0 - s
-    u3 = u * u * u
-    u4 = u3 * u
-    P = 1.0 + s * (5.0 + s * (10.0 + 10.0 * s))
-    dP = 5.0 + s * (20.0 + 30.0 * s)
-    ddP = 20.0 + 60.0 * s
-    return u4 * u * P, u4 * (u * dP - 5.0 * P), u3 * (20.0 * P - 10.0 * u * dP + u * u * ddP)
+_soft_limit = kernel.soft_limit      # floats or arrays, compiled (law_kernel)
+_cutoff = kernel.cutoff
 
 
 class ModelDerivativeLaw(_CommandLimit):
@@ -402,9 +333,12 @@ class ModelDerivativeLaw(_CommandLimit):
       the stiffness that carries the lost actuator's share.
 
     Shapes: one sample's states are (..., n) with any leading batch axes (none for one run);
-    per-actuator quantities (..., 2, n) (actuator axis before the joint axis); the stencil
-    points of the derivatives go in front, (m, ..., n), so that one numpy call evaluates every
-    point of every batch element, and gains of batch shape G broadcast from the right.
+    per-actuator quantities (..., 2, n) (actuator axis before the joint axis); gains of batch
+    shape G broadcast from the right. The arithmetic of a sample runs compiled
+    (:mod:`.law_kernel`, numba), one run after the other over the flattened batch, with the
+    expressions and summation order of the numpy implementation it replaced (bitwise the same
+    numbers for single links); this class keeps the state between samples (start-up plan,
+    measured acceleration, integral) and builds the kernel's arguments once.
     """
 
     FD_STEP_S = 2e-5        # central-difference step along the state velocity [s]
@@ -464,6 +398,8 @@ class ModelDerivativeLaw(_CommandLimit):
         self._past_startup = False  # the last sample's stencil lies after the start-up
         self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
         self.plan = None        # startup_shape 'snap': the SnapPlan of the a0 part of e_s
+        self._zero_arrays = {}
+        kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
     def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'ModelDerivativeLaw':
@@ -488,149 +424,107 @@ class ModelDerivativeLaw(_CommandLimit):
                    p['rho_derivative_error'], p['windup_limit_rad'], p['windup_rate_limit_rad_s'],
                    p['robust_slope_max'])
 
-    # --- smooth norms (3.45) over the last axis ------------------------------------------------
-    # np.add.reduce is what ndarray.sum calls (same sum), without its Python wrapper
-    def _ns(self, y):
-        return np.sqrt(np.add.reduce(y * y, -1) + self.sigma)
+    # --- the compiled kernel's constant arguments (law_kernel), made once ---------------------
+    def _kernel_args(self) -> tuple:
+        links, n = self.links, self.n
+        if type(links).__name__ == 'SingleLink':
+            kind = kernel.SINGLE
+            lp = np.concatenate((np.broadcast_to(links._mL2, (n,)),
+                                 np.broadcast_to(links._mgL, (n,)), [links.gravity]))
+        else:
+            kind = kernel.TWO
+            lp = np.concatenate((links.theta(), [links.gravity]))
+        conv = kernel.SIN if links.convention == 'sin' else kernel.COS
+        tr = self.trajectory
+        aw, aw2, _ = tr._factors
+        traj = np.stack([np.broadcast_to(np.asarray(v, float), (n,))
+                         for v in (tr.amplitude, tr.omega, tr.offset, aw, aw2)])
+        rb = self.rbounds
+        act = np.stack((self.inv_gamma, self.Kbar, self.J, self.B, self.gamma * self.Kbar,
+                        self.J * self.inv_gamma, self.dKbar, self.dJ, self.dB,
+                        self.gamma * self.dKbar, self.dJ * self.inv_gamma))
+        ju = np.stack((self._J_U_max, self._J_U_over_g_max))
+        plan = self.plan
+        snap = plan.snap if plan is not None else np.zeros(3)
+        knots = plan.knots if plan is not None else np.zeros((3, 4))
+        g, g2 = self.gains, self.gamma_2         # the gains as (3.15) multiplies them, per run
+        k_eta, k_pi = np.asarray(g.k_eta, float), np.asarray(g.k_pi, float)
+        eps_eta, eps_pi = np.asarray(g.eps_eta, float), np.asarray(g.eps_pi, float)
+        cols = [np.asarray(c, float) for c in (
+            g.alpha, _scalar(g.k_L) * g2, g.eps_L, k_eta[..., 0] * g2, k_eta[..., 1] * g2,
+            k_pi[..., 0] * g2, k_pi[..., 1] * g2, eps_eta[..., 0], eps_eta[..., 1],
+            eps_pi[..., 0], eps_pi[..., 1])]
+        shape = np.broadcast_shapes(*(c.shape for c in cols))
+        gains = np.stack([np.broadcast_to(c, shape) for c in cols], axis=-1)      # G + (11,)
+        consts = np.array([self.sigma, self._root_sigma, self.kTL, rb.T_L_bound * self.sqrt_n,
+                           rb.T_m_bound * self.sqrt_n, rb.rel_K, rb.m_L, *self.slope_max,
+                           2.0 * self.windup_limit, self.windup_rate_limit, 0.0, self.startup_s,
+                           0.0, self.k_I, self.FD_STEP_S, self.FD_STEP_DQ])
+        return (kind, conv, lp, traj, 2.0 * self.inv_KT, rb.delta_theta, snap, knots, act, ju,
+                gains, consts)
 
-    def _nm(self, y):
-        return np.sqrt(np.add.reduce(y * y, -1) + self.sigma) - self._root_sigma
+    @functools.cached_property
+    def _k(self) -> tuple:
+        return self._kernel_args()
 
-    def _robust(self, y, rho, eps, slope_max=0.0):
+    def _flags(self, blend: bool) -> tuple:
+        kind, conv = self._k[0], self._k[1]
+        return (kind, conv, int(self.ff_error_terms), int(blend), int(self.plan is not None),
+                int(self._xI is not None), int(self.rho_derivative_error))
+
+    def _acc(self, q, dq, z, residual) -> np.ndarray:
+        """Nominal link acceleration (3.42) at states (..., n), windups (..., 2, n), plus
+        ``residual`` (0.0 or (..., n)): the kernel's, as the law sees it."""
+        kind, conv, lp = self._k[:3]
+        shape, n = q.shape, self.n
+
+        def rows(x, tail):              # (B, tail), C-contiguous and writeable (one signature)
+            return np.array(np.broadcast_to(x, shape[:-1] + tail).reshape((-1,) + tail))
+        return kernel.acc_hat(kind, conv, lp, self.Kbar, rows(q, (n,)), rows(dq, (n,)),
+                              rows(z, (2, n)), rows(residual, (n,))).reshape(shape)
+
+    def reference(self, t):
+        """q_d' = q_d - e_s and its first two derivatives at the times t (array), for one
+        run's start-up (the reference the law tracks; the paper's q_d (5.2) before the first
+        sample or after the start-up)."""
+        t = np.asarray(t, float)
+        blend = self._start is not None and self.startup_s > 0.0
+        start = (np.stack([np.broadcast_to(v, (self.n,)) for v in self._start])
+                 if blend else np.zeros((4, self.n)))
+        _, _, _, traj, _, _, snap, knots = self._k[:8]
+        out = kernel.reference(np.ascontiguousarray(t.reshape(-1)), traj, blend,
+                               self._t0 if blend else 0.0, self.startup_s, start,
+                               self.plan is not None, snap, knots)
+        shape = np.broadcast_shapes(t.shape, (self.n,))
+        return tuple(o.reshape(shape) for o in out)
+
+    def robust_term(self, y, rho, eps, slope_max=0.0):
         """y rho_s^2 / (rho_s ||y||_m + eps + rho_s^2 / s_max): (3.44) with rho_s in the
         denominator too (still >= the right-hand side of (3.48)) and, for s_max > 0, the slope at
         y = 0 capped at s_max (the sampled-data limit, see :mod:`.sampled`). Lemma B.1 then
         holds with eps + rho^2 / s_max in place of eps: the ball grows where rho is large
-        instead of the loop becoming unrealisable at the sample rate."""
-        rr = rho * rho
-        den = rho * self._nm(y) + eps
-        if slope_max > 0.0:
-            den = den + rr / slope_max
-        return y * (rr / den)[..., None]
-
-    # --- level 1: u_L(t, q, dq) at many points --------------------------------------------------
-    def _u_L(self, t, q, dq):
-        """u_L (..., n), r_L (..., n), rho_L (...) at the points q, dq (..., n); t (..., 1)."""
-        q_d, dq_d, ddq_d = self._reference(t)
-        e = q_d - q
-        de = dq_d - dq
-        r = self.alpha * e + de                                             # (3.2)
-        a = ddq_d + self.alpha * de
-        v = dq_d + self.alpha * e
-        rb = self.rbounds
-        # 'corrected': the measured link-acceleration residual d is a disturbance estimate of
-        # the link level, fed forward as M_hat (a - d) (d = 0 in 'model' mode)
-        d_acc = self._acc_residual
-        w_full = self.links.mv_b(q, dq, v, a - d_acc)                       # (3.4), nominal
-        if self.ff_error_terms:
-            w_hat = w_full
-            known = 0.0
-        else:     # feed forward the desired trajectory only; M alpha de_L etc. left to v_L
-            w_hat = self.links.mv_b(q, dq, dq_d, ddq_d - d_acc)
-            known = self._ns(w_full - w_hat)
-        rho = (bnd.link_residual(self.links, rb, q, dq, v, a, self.sigma) + known
-               + rb.T_L_bound * self.sqrt_n + rb.rel_K * self._ns(w_full))
-        v_L = self._robust(r, rho, self.eps_L, self.slope_max[0])
-        u_L = 2.0 * self.inv_KT * w_hat + (self.k_L * self.gamma_2 * r + 2.0 * v_L) / self.kTL
-        if self._xI is not None:    # + k_I x_I, x_I to second order in tau = t - t_k at a point
-            x_I, t_k, _ = self._xI
-            tau = t - t_k
-            u_L = u_L + self.k_I * (x_I + tau * e - 0.5 * tau * tau * de)
-        return _soft_limit(u_L, 2.0 * self.windup_limit), r, rho
-
-    def _acc_hat(self, q, dq, z):
-        """Nominal link acceleration (3.42), z (..., 2, n), plus the measured residual
-        ``self._acc_residual`` (zero unless derivative_mode 'corrected')."""
-        tau = self.Kbar[0] * z[..., 0, :] + self.Kbar[1] * z[..., 1, :]
-        return self.links.forward_b(q, dq, tau) + self._acc_residual
-
-    def _acc_error(self, q, dq, z, ddq_hat):
-        """Bound on ||ddq - ddq_hat|| (3.42)-(3.43): M^-1 [(K_bar - K_bar_hat) z - T_L
-        - ((M - M_hat) ddq_hat + (V_m - V_m_hat) dq + G - G_hat)], with ||M^-1|| <= 1/m_L."""
-        rb = self.rbounds
-        num = (self._ns(self.dKbar[0] * z[..., 0, :]) + self._ns(self.dKbar[1] * z[..., 1, :])
-               + rb.T_L_bound * self.sqrt_n
-               + bnd.link_residual(self.links, rb, q, dq, dq, ddq_hat, self.sigma))
-        return num / rb.m_L
-
-    # --- level 2: u_eta_i(t, q, dq, q_m1, q_m2) at many points ------------------------------------
-    def _u_eta(self, t, q, dq, qm):
-        """u_eta (..., 2, n), eta (..., 2, n), and extras, at the points q, dq (..., n), qm
-        (..., 2, n); t (..., 1)."""
-        n = q.shape[-1]
-        z = qm - q[..., None, :] * self.inv_gamma                            # (3.5)
-        ddq_hat = self._acc_hat(q, dq, z)
-        h, d = self.FD_STEP_S, self.FD_STEP_DQ
-        # u_L at: centre, +/- h along (1, dq, ddq_hat), (+/- d along each dq_j)
-        T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
-        uL_all, r_all, rho_all = self._u_L(T, Q, DQ)                         # (m, ..., n)
-        u_L, r = uL_all[0], r_all[0]
-        duL = (uL_all[1] - uL_all[2]) / (2.0 * h)
-        if self.rho_derivative_error:      # ||d u_L / d dq||_F ||ddq - ddq_hat||, (...)
-            jac = np.stack([(uL_all[3 + 2 * j] - uL_all[4 + 2 * j]) / (2.0 * d)
-                            for j in range(n)], axis=-1)
-            acc_err = self._acc_error(q, dq, z, ddq_hat)
-            deriv_err = (0.5 * np.sqrt(np.sum(jac * jac, axis=(-1, -2))) * acc_err)[..., None]
-        else:
-            acc_err = np.zeros(q.shape[:-1])
-            deriv_err = 0.0
-        eta = 0.5 * u_L[..., None, :] - z                                    # (3.7)
-        rho = deriv_err + self._ns(self.dKbar * r[..., None, :])             # (..., 2)
-        v_eta = self._robust(eta, rho, self.eps_eta, self.slope_max[1])
-        u_eta = _soft_limit(0.5 * duL[..., None, :] + self.Kbar * r[..., None, :]
-                            + self.k_eta * self.gamma_2 * eta + v_eta,
-                            self.windup_rate_limit)                          # (3.15)
-        return u_eta, eta, z, ddq_hat, acc_err, u_L, r, rho, rho_all[0]
-
-    def _reference(self, t):
-        """q_d' = q_d - e_s and its first two derivatives at the times t (..., 1)."""
-        q_d, dq_d, ddq_d, _ = self.trajectory(t)
-        if self._start is None or self.startup_s <= 0.0 or self._past_startup:
-            return q_d, dq_d, ddq_d
-        T = self.startup_s
-        tau = t - self._t0
-        if np.all(tau >= T):
-            return q_d, dq_d, ddq_d
-        e0, de0, a0, j0 = self._start
-        plan = self.plan                            # 'snap': the a0 part is a0 T^2 E(tau / T)
-        c2 = (a0 if plan is None else 0.0) + 10.0 * e0 / T ** 2   # psi''(0) = -10
-        c3 = j0 + 30.0 * de0 / T ** 2               # third derivative of psi at 0: 0
-        p0 = e0 + tau * (de0 + tau * (0.5 * c2 + tau * c3 / 6.0))
-        p1 = de0 + tau * (c2 + 0.5 * c3 * tau)
-        p2 = c2 + c3 * tau
-        f0, f1, f2 = _cutoff(tau / T)
-        f1 = f1 / T
-        f2 = f2 / (T * T)
-        e_s = p0 * f0
-        de_s = p1 * f0 + p0 * f1
-        dde_s = p2 * f0 + 2.0 * p1 * f1 + p0 * f2
-        if plan is not None:
-            E, E1, E2 = plan(tau / T)
-            e_s = e_s + a0 * (T * T) * E
-            de_s = de_s + a0 * T * E1
-            dde_s = dde_s + a0 * E2
-        return q_d - e_s, dq_d - de_s, ddq_d - dde_s
+        instead of the loop becoming unrealisable at the sample rate. y (R, n), rho (R,)."""
+        return np.stack([kernel._robust(np.ascontiguousarray(row, float), float(r), eps,
+                                        slope_max, self.sigma, self._root_sigma)
+                         for row, r in zip(np.asarray(y, float), np.asarray(rho, float))])
 
     # --- one sample ----------------------------------------------------------------------------
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample at time t [s]; states (..., n) with any leading batch axes."""
         n = self.n
-        q = np.asarray(q, float)
-        dq = np.asarray(dq, float)
-        qm = _pair(q_m1, q_m2)                                              # (..., 2, n)
-        dqm = _pair(dq_m1, dq_m2)
-        inv_g = self.inv_gamma
-        z = qm - q[..., None, :] * inv_g
-        dz = dqm - dq[..., None, :] * inv_g
-        q_d, dq_d, ddq_d, dddq_d = self.trajectory(t)
+        q, dq, q_m1, dq_m1, q_m2, dq_m2 = (np.asarray(x, float) for x in
+                                           (q, dq, q_m1, dq_m1, q_m2, dq_m2))
         if (self.k_I > 0.0 and self._t0 is not None and (self._replanned or not self.corrected)
                 and t >= self._t0 + self.startup_s):      # int e_L dt after the start-up
             x_I = (np.zeros_like(q) if self._xI is None
                    else self._xI[0] + (t - self._xI[1]) * self._xI[2])
-            self._xI = (x_I, t, q_d - q)
+            self._xI = (x_I, t, None)                      # e_L(t) below, from the kernel
+        ddq_hat = None
+        if self.corrected or self._t0 is None:
+            z = _pair(q_m1, q_m2) - q[..., None, :] * self.inv_gamma      # (3.5), (..., 2, n)
         if self.corrected:
             self._acc_residual = 0.0
-            model_acc = self._acc_hat(q, dq, z)
+            model_acc = self._acc(q, dq, z, 0.0)
             if self._prev is not None and t > self._prev[0]:
                 t1, dq1, acc1 = self._prev
                 measured = (dq - dq1) / (t - t1)          # at (t + t1) / 2
@@ -639,58 +533,73 @@ class ModelDerivativeLaw(_CommandLimit):
                     self._replanned = True
                     self._t0 = None
             self._prev = (t, dq.copy(), model_acc)
-            ddq_hat = model_acc + self._acc_residual         # = self._acc_hat(q, dq, z)
-        else:
-            ddq_hat = self._acc_hat(q, dq, z)
-        h, d = self.FD_STEP_S, self.FD_STEP_DQ
+            ddq_hat = model_acc + self._acc_residual
+        h = self.FD_STEP_S
         if self._t0 is None:            # first sample: the start-up reference
             self._t0 = t                # model link jerk: d/dt ddq_hat along the state velocity
-            ddq_p, ddq_m = (self._acc_hat(q + sg * h * dq, dq + sg * h * ddq_hat, z + sg * h * dz)
-                            for sg in (1.0, -1.0))
-            self._start = (q_d - q, dq_d - dq, ddq_d - ddq_hat,
-                           dddq_d - (ddq_p - ddq_m) / (2.0 * h))
-        # every stencil time (within 2 h of t) past the start-up: _reference skips its test
+            dz = _pair(dq_m1, dq_m2) - dq[..., None, :] * self.inv_gamma
+            if ddq_hat is None:
+                ddq_hat = self._acc(q, dq, z, self._acc_residual)
+            ddq_p, ddq_m = (self._acc(q + sg * h * dq, dq + sg * h * ddq_hat, z + sg * h * dz,
+                                      self._acc_residual) for sg in (1.0, -1.0))
+            q_d0, dq_d0, ddq_d0, dddq_d0 = self.trajectory(t)
+            self._start = (q_d0 - q, dq_d0 - dq, ddq_d0 - ddq_hat,
+                           dddq_d0 - (ddq_p - ddq_m) / (2.0 * h))
+        # every stencil time (within 2 h of t) past the start-up: no blend
         self._past_startup = t - self._t0 >= self.startup_s + 3.0 * h
-        T, Q, DQ = _derivative_stencil(t, q, dq, ddq_hat, h, d, self.rho_derivative_error)
-        QM = np.empty((T.shape[0],) + qm.shape)
-        QM[:] = qm
-        QM[1] += h * dqm
-        QM[2] -= h * dqm
-        u_eta_all, eta_all, _, _, acc_err, uL_all, r_all, rho_eta_all, rho_L_all = \
-            self._u_eta(T, Q, DQ, QM)                                        # (m, ..., 2, n)
-        u_eta, eta = u_eta_all[0], eta_all[0]                                # (..., 2, n)
-        du_eta = (u_eta_all[1] - u_eta_all[2]) / (2.0 * h)
-        if self.rho_derivative_error:
-            jac = np.stack([(u_eta_all[3 + 2 * j] - u_eta_all[4 + 2 * j]) / (2.0 * d)
-                            for j in range(n)], axis=-1)                      # (..., 2, n, n)
-            jac_F = np.sqrt(np.sum(jac * jac, axis=(-1, -2)))                # (..., 2)
-        else:
-            jac_F = 0.0
-        a_err = acc_err[0][..., None]                                        # (..., 1)
-        Pi = u_eta - dz                                                      # (3.11)
-        J_over_g = self.J * inv_g
-        ddq_hat_i = ddq_hat[..., None, :]
-        w_hat_pi = (self.J * du_eta + self.B * dqm + self.gamma * self.Kbar * z + eta
-                    + J_over_g * ddq_hat_i)                                  # (3.14), nominal
-        rb = self.rbounds
-        rho_pi = (self._ns(self.dJ * du_eta) + self._J_U_max * jac_F * a_err
-                  + self._ns(self.dB * dqm) + self._ns(self.gamma * self.dKbar * z)
-                  + rb.T_m_bound * self.sqrt_n + self._ns(self.dJ * inv_g * ddq_hat_i)
-                  + self._J_U_over_g_max * a_err)                            # (..., 2)
-        v_pi = self._robust(Pi, rho_pi, self.eps_pi, self.slope_max[2])
-        u_m = w_hat_pi + self.k_pi * self.gamma_2 * Pi + v_pi                 # (3.15)
-        r_L = r_all[0]
-        flat = eta.shape[:-2] + (-1,)
-        x_norm = (_sumsq(r_L) + _sumsq(eta.reshape(flat)) + _sumsq(Pi.reshape(flat))) ** 0.5
-        def vec(y):                     # (y_1, y_2) of (..., 2, n)
-            return y[..., 0, :], y[..., 1, :]
+        kind, conv, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gains, consts = self._k
+        shape = q.shape[:-1] if gains.ndim == 1 else np.broadcast_shapes(q.shape[:-1],
+                                                                          gains.shape[:-1])
+        B = math.prod(shape)
 
-        def num(y):                     # (y_1, y_2) of (..., 2): floats for one sample
-            return (y[0], y[1]) if y.ndim == 1 else (y[..., 0], y[..., 1])
-        return self._limited(LawOutput(q_d, dq_d, q_d - q, dq_d - dq, r_L, uL_all[0], vec(eta),
-                                       vec(u_eta), vec(Pi), vec(u_m), rho_L_all[0],
-                                       num(rho_eta_all[0]), num(rho_pi), self.gamma_2,
-                                       x_norm))
+        def flat(x, tail):          # (..., tail) broadcast to the batch, as (B, tail)
+            if x.shape == shape + tail:
+                return np.ascontiguousarray(x).reshape((B,) + tail)      # a view, mostly
+            return np.ascontiguousarray(np.broadcast_to(x, shape + tail).reshape((B,) + tail))
+        blend = self._start is not None and self.startup_s > 0.0 and not self._past_startup
+        start = (flat(np.stack(np.broadcast_arrays(*self._start), axis=-2), (4, n)) if blend
+                 else self._zeros((B, 4, n)))
+        c = consts.copy()
+        c[kernel.T0] = self._t0
+        x_I = self._zeros((B, n))
+        if self._xI is not None:
+            c[kernel.TK] = self._xI[1]
+            x_I = flat(self._xI[0], (n,))
+        residual = (self._zeros((B, n)) if type(self._acc_residual) is float
+                    else flat(self._acc_residual, (n,)))
+        out = np.empty((4, B, 2, n))                # u_m, eta, u_eta, Pi
+        out_v = np.empty((4, B, n))                 # r_L, u_L, q_d, dq_d
+        out_rho = np.empty((B, 6))
+        kernel.step(float(t), flat(q, (n,)), flat(dq, (n,)), flat(q_m1, (n,)), flat(dq_m1, (n,)),
+                    flat(q_m2, (n,)), flat(dq_m2, (n,)), self._flags(blend), c, lp, traj,
+                    two_inv_KT, delta, snap, knots, act, ju, flat(gains, (11,)), start, x_I,
+                    residual, out, out_v, out_rho)
+        out = out.reshape((4,) + shape + (2, n))
+        r_L, u_L, q_d, dq_d = out_v.reshape((4,) + shape + (n,))
+        if shape == ():                             # one run: floats
+            q_d, dq_d = q_d.copy(), dq_d.copy()     # (n,) as the trajectory gives them
+            rho = out_rho[0].tolist()
+            x_norm = rho[5]
+        else:
+            q_d, dq_d = q_d.reshape((-1, n))[0].copy(), dq_d.reshape((-1, n))[0].copy()
+            rho = [out_rho[:, k].reshape(shape) for k in range(6)]
+            x_norm = rho[5]
+        e_L = q_d - q
+        if self._xI is not None and self._xI[2] is None:
+            self._xI = (self._xI[0], t, e_L)
+        return self._limited(LawOutput(
+            q_d, dq_d, e_L, dq_d - dq, r_L, u_L, (out[1, ..., 0, :], out[1, ..., 1, :]),
+            (out[2, ..., 0, :], out[2, ..., 1, :]), (out[3, ..., 0, :], out[3, ..., 1, :]),
+            (out[0, ..., 0, :], out[0, ..., 1, :]), rho[0], (rho[1], rho[2]), (rho[3], rho[4]),
+            self.gamma_2, x_norm))
+
+    def _zeros(self, shape: tuple) -> np.ndarray:
+        """A zero array of ``shape`` for inputs the kernel does not use this sample, made once
+        per shape (writeable: numba compiles read-only arrays as another signature)."""
+        z = self._zero_arrays.get(shape)
+        if z is None:
+            z = self._zero_arrays[shape] = np.zeros(shape)
+        return z
 
 
 # =============================================================================================

@@ -77,13 +77,13 @@ class SnapPlan:
                 "E'', E''' and the snap zero at s = 1, to a rounding); it misses by "
                 + ', '.join(f'{v:.3g}' for v in end))
         self.snap = c + fix
-        self._knots = knot_values(self.snap)                              # (N, 4)
+        self.knots = knot_values(self.snap)                               # (N, 4)
 
     def __call__(self, s):
         """(E, E', E'') at normalised times s (array or float): the polynomial of the first
         interval continues for s < 0 (as the cutoff psi does, for the derivative stencils
         before the start), and all three are 0 for s >= 1."""
-        E, E1, E2, _, _ = derivatives(self.snap, self._knots, s)
+        E, E1, E2, _, _ = derivatives(self.snap, self.knots, s)
         done = np.asarray(s) >= 1.0
         return (np.where(done, 0.0, E), np.where(done, 0.0, E1), np.where(done, 0.0, E2))
 

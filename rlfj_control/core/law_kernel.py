@@ -1,0 +1,557 @@
+"""The per-sample arithmetic of :class:`~rlfj_control.core.law.ModelDerivativeLaw`, compiled.
+
+Why compiled: one sample of the 'model' law evaluates u_L (3.15) at 9 points (nested central
+differences along the state velocity, for u_L_dot and u_eta_dot) and u_eta_i at 3, each a few
+dozen operations on arrays of n entries. In numpy that was ~300 calls of ~1 us of overhead
+each, 290-370 us a sample here whatever n (issue 5's target is 30 us for n = 1, 100 us for
+n = 7); compiled with numba it is the arithmetic alone.
+
+Same numbers: every expression is the one the numpy law evaluated, in the same order (the
+order matters: the law differentiates its own functions numerically, which magnifies a
+change of 1e-16 to 1e-5 N m in u_m). Sums over joints are numpy's pairwise summation
+(:func:`_sum`, numpy's ``add.reduce``, checked against it for 1 to 300 terms), so a single
+link gives bitwise the numbers of the numpy implementation this replaced. The 2-link arm's
+M(q)^-1 is a 2 x 2 solve (:func:`_forward`), not LAPACK's: equal to rounding.
+
+Caching: the entry points (:func:`step`, :func:`acc_hat`, :func:`reference`) are cached on
+disk with the helpers they call compiled into them; the helpers are not cached themselves
+(numba 0.68 crashed loading from its cache a helper first compiled as a callee and then
+called from Python), so a Python call of one (``soft_limit``, ``cutoff``) compiles it anew.
+
+Layout: a batch of B runs (flattened batch axes; one run is B = 1) of n joints; per-actuator
+arrays (2, n); the gains per run. The link model is (kind, convention, params):
+``SINGLE`` params = [m L^2 (n), m g L (n), g], ``TWO`` params = [theta (7), g] of
+:class:`~rlfj_control.core.model.TwoLink`. Everything here is ROS-free and numpy-only in
+its interface; :mod:`rlfj_control.core.law` builds the arguments once per law.
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+# numba caches compiled code next to this file; where that is not writable (a system
+# install), in the user's cache folder. Set before numba is imported.
+if not os.access(Path(__file__).parent, os.W_OK):
+    os.environ.setdefault('NUMBA_CACHE_DIR',
+                          str(Path.home() / '.cache' / 'rlfj_control' / 'numba'))
+
+import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
+
+SINGLE, TWO = 0, 1          # link model kinds
+SIN, COS = 0, 1             # gravity conventions
+
+
+# --- arithmetic helpers -------------------------------------------------------------------
+@njit
+def _pw_block(a, lo, n):
+    """numpy's pairwise sum of a[lo:lo + n], n <= 128 (umath loops: 8 accumulators)."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit
+def _half(n):
+    """Where numpy's pairwise sum splits n > 128 terms."""
+    n2 = n // 2
+    return n2 - n2 % 8
+
+
+@njit
+def _pw0(a, lo, n):
+    if n > 128:
+        raise ValueError('law_kernel: a sum of more than about 1000 terms')
+    return _pw_block(a, lo, n)
+
+
+@njit
+def _pw1(a, lo, n):
+    if n <= 128:
+        return _pw_block(a, lo, n)
+    n2 = _half(n)
+    return _pw0(a, lo, n2) + _pw0(a, lo + n2, n - n2)
+
+
+@njit
+def _pw2(a, lo, n):
+    if n <= 128:
+        return _pw_block(a, lo, n)
+    n2 = _half(n)
+    return _pw1(a, lo, n2) + _pw1(a, lo + n2, n - n2)
+
+
+@njit
+def _pairwise(a, lo, n):
+    """numpy's pairwise sum of a[lo:lo + n]: blocks of up to 128 terms, halves above (three
+    levels written out, about 1000 terms: numba cannot cache a recursive function)."""
+    if n <= 128:
+        return _pw_block(a, lo, n)
+    n2 = _half(n)
+    return _pw2(a, lo, n2) + _pw2(a, lo + n2, n - n2)
+
+
+@njit
+def _sum(a):
+    """np.add.reduce of a 1-D array (the same sum, bit for bit)."""
+    return _pairwise(a, 0, a.size)
+
+
+@njit
+def _ns(y, sigma):
+    """||y||_s (3.45): sqrt(y^T y + sigma)."""
+    return math.sqrt(_sum(y * y) + sigma)
+
+
+@njit
+def _robust(y, rho, eps, slope_max, sigma, root_sigma):
+    """y rho^2 / (rho ||y||_m + eps + rho^2 / s_max) (3.44) with the slope cap of
+    ModelDerivativeLaw (s_max <= 0: no cap)."""
+    rr = rho * rho
+    den = rho * (math.sqrt(_sum(y * y) + sigma) - root_sigma) + eps
+    if slope_max > 0.0:
+        den = den + rr / slope_max
+    return y * (rr / den)
+
+
+@njit
+def soft_limit(x, limit):
+    """x / (1 + (x / L)^4)^(1/4): smooth, odd, |.| < L, x to within (x / L)^4 / 4 relative for
+    |x| << L (2.5e-4 at x = 0.18 L); identity for L <= 0. Floats or arrays."""
+    if limit <= 0.0:
+        return x
+    y = x * (1.0 / limit)
+    y2 = y * y
+    return x / np.sqrt(np.sqrt(1.0 + y2 * y2))
+
+
+@njit
+def cutoff(s):
+    """psi(s) = (1 - s)^5 (1 + 5 s + 10 s^2 + 10 s^3) on [0, 1] (0 after): psi, psi', psi''.
+
+    psi(0) = 1, psi'(0) = 0, psi''(0) = -10, third derivative 0 at s = 0, and every derivative
+    up to the 4th vanishes at s = 1 (the torque, which sees the 4th derivative of the
+    reference, stays continuous). Among (1 - s)^5 (1 + 5 s + c2 s^2 + c3 s^3) this shape
+    (c2 = c3 = 10) gave the smallest nominal open-loop rotor torque for the paper's start
+    (23 N m peak at T = 1 s, against 77 N m for c2 = c3 = 0), docs/design.md.
+
+    For s < 0 the polynomial continues (not clipped at psi(0)): the derivative stencils of a
+    sample at the start-up's first instant reach h before it, and a clipped psi would put a
+    jump of 30 de_L(t0) / T^2 into the third derivative of the reference there, which the
+    nested differences of u_m turned into a 250 N m one-sample kick at the 'corrected' re-plan.
+    Floats or arrays."""
+    s = np.minimum(s, 1.0)
+    u = 1.0 - s
+    u3 = u * u * u
+    u4 = u3 * u
+    P = 1.0 + s * (5.0 + s * (10.0 + 10.0 * s))
+    dP = 5.0 + s * (20.0 + 30.0 * s)
+    ddP = 20.0 + 60.0 * s
+    return u4 * u * P, u4 * (u * dP - 5.0 * P), u3 * (20.0 * P - 10.0 * u * dP + u * u * ddP)
+
+
+@njit
+def _plan(snap, knots, s):
+    """(E, E', E'') of :class:`~rlfj_control.core.startup.SnapPlan` at one s (0 for s >= 1),
+    the expressions of :func:`rlfj_control.core.startup.derivatives`."""
+    if s >= 1.0:
+        return 0.0, 0.0, 0.0
+    n = snap.size
+    ds = 1.0 / (n - 1)
+    k = min(max(int(math.floor(s / ds)), 0), n - 2)
+    x = s - k * ds
+    P, V, A, J = knots[k, 0], knots[k, 1], knots[k, 2], knots[k, 3]
+    a = snap[k]
+    b = (snap[k + 1] - a) / ds
+    x2 = x * x
+    x3 = x2 * x
+    return (P + V * x + A * x2 / 2 + J * x3 / 6 + a * x2 * x2 / 24 + b * x2 * x3 / 120,
+            V + A * x + J * x2 / 2 + a * x3 / 6 + b * x2 * x2 / 24,
+            A + J * x + a * x2 / 2 + b * x3 / 6)
+
+
+# --- the nominal link model (2.1) at one point ----------------------------------------------
+@njit
+def _f(conv, x):
+    return math.sin(x) if conv == SIN else math.cos(x)
+
+
+@njit
+def _mv(kind, conv, lp, q, dq, v, a):
+    """M(q) a + V_m(q, dq) v + G(q) (3.4) of the nominal links."""
+    n = q.size
+    out = np.empty(n)
+    if kind == SINGLE:
+        for j in range(n):
+            out[j] = lp[j] * a[j] + lp[n + j] * _f(conv, q[j])
+        return out
+    th, g = lp, lp[7]
+    c2 = math.cos(q[1])
+    m00 = th[0] + th[1] + th[2] + 2.0 * th[3] * c2
+    m01 = th[2] + th[3] * c2
+    m11 = th[2]
+    h = th[3] * math.sin(q[1])
+    v00, v01, v10 = -h * dq[1], -h * (dq[0] + dq[1]), h * dq[0]
+    f1, f12 = _f(conv, q[0]), _f(conv, q[0] + q[1])
+    out[0] = (m00 * a[0] + m01 * a[1]) + (v00 * v[0] + v01 * v[1]) + g * (
+        (th[4] + th[5]) * f1 + th[6] * f12)
+    out[1] = (m01 * a[0] + m11 * a[1]) + (v10 * v[0] + 0.0 * v[1]) + g * th[6] * f12
+    return out
+
+
+@njit
+def _forward(kind, conv, lp, q, dq, tau):
+    """Link acceleration M^-1 (tau - V_m dq - G) (3.42) of the nominal links."""
+    n = q.size
+    out = np.empty(n)
+    if kind == SINGLE:
+        for j in range(n):
+            out[j] = (tau[j] - lp[n + j] * _f(conv, q[j])) / lp[j]
+        return out
+    th, g = lp, lp[7]
+    c2 = math.cos(q[1])
+    m00 = th[0] + th[1] + th[2] + 2.0 * th[3] * c2
+    m01 = th[2] + th[3] * c2
+    m11 = th[2]
+    h = th[3] * math.sin(q[1])
+    f1, f12 = _f(conv, q[0]), _f(conv, q[0] + q[1])
+    b0 = tau[0] - (-h * dq[1] * dq[0] + -h * (dq[0] + dq[1]) * dq[1]) - g * (
+        (th[4] + th[5]) * f1 + th[6] * f12)
+    b1 = tau[1] - (h * dq[0] * dq[0] + 0.0 * dq[1]) - g * th[6] * f12
+    det = m00 * m11 - m01 * m01                   # M is symmetric positive definite
+    out[0] = (m11 * b0 - m01 * b1) / det
+    out[1] = (m00 * b1 - m01 * b0) / det
+    return out
+
+
+@njit
+def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma):
+    """|| sqrt(Y^2 + sigma) delta || (smooth) of :func:`rlfj_control.core.bounds.link_residual`:
+    the bound of the link model's residual; each row of Y summed term by term in order."""
+    n = q.size
+    p = delta.size
+    per_joint = np.empty(n)
+    if kind == SINGLE:
+        for j in range(n):
+            acc = 0.0
+            for k in range(p):
+                if k == j:
+                    y = a[j]
+                elif k == n + j:
+                    y = lp[2 * n] * _f(conv, q[j])
+                else:
+                    y = 0.0
+                term = math.sqrt(y * y + sigma) * delta[k]
+                acc = term if k == 0 else acc + term
+            per_joint[j] = acc
+    else:
+        g = lp[7]
+        c2, s2 = math.cos(q[1]), math.sin(q[1])
+        g1, g12 = g * _f(conv, q[0]), g * _f(conv, q[0] + q[1])
+        Y = np.zeros((2, 7))
+        Y[0, 0] = Y[0, 1] = a[0]
+        Y[0, 2] = Y[1, 2] = a[0] + a[1]
+        Y[0, 3] = (2 * c2 * a[0] + c2 * a[1]
+                   - s2 * dq[1] * v[0] - s2 * (dq[0] + dq[1]) * v[1])
+        Y[1, 3] = c2 * a[0] + s2 * dq[0] * v[0]
+        Y[0, 4] = Y[0, 5] = g1
+        Y[0, 6] = Y[1, 6] = g12
+        for j in range(2):
+            acc = 0.0
+            for k in range(7):
+                term = math.sqrt(Y[j, k] * Y[j, k] + sigma) * delta[k]
+                acc = term if k == 0 else acc + term
+            per_joint[j] = acc
+    return math.sqrt(_sum(per_joint * per_joint) + sigma)
+
+
+@njit(cache=True)
+def acc_hat(kind, conv, lp, Kbar, q, dq, z, residual):
+    """Nominal link acceleration (3.42) at windups z (B, 2, n), plus ``residual`` (B, n) (the
+    measured one of derivative_mode 'corrected', else zeros); q, dq (B, n)."""
+    out = np.empty_like(q)
+    for b in range(q.shape[0]):
+        tau = Kbar[0] * z[b, 0] + Kbar[1] * z[b, 1]
+        out[b] = _forward(kind, conv, lp, q[b], dq[b], tau) + residual[b]
+    return out
+
+
+# --- the reference q_d' = q_d - e_s (5.2) with the start-up blend -------------------------------
+@njit
+def _reference(t, j, traj, blend, t0, T, start, plan, snap, knots):
+    """(q_d', dq_d', ddq_d') of joint j at time t. traj (5, n): a, w, c, a w, -a w^2;
+    start (4, n): e0, de0, a0, j0 of this run."""
+    wt = traj[1, j] * t
+    s, c = math.sin(wt), math.cos(wt)
+    q_d = traj[0, j] * s + traj[2, j]
+    dq_d = traj[3, j] * c
+    ddq_d = traj[4, j] * s
+    if not blend:
+        return q_d, dq_d, ddq_d
+    tau = t - t0
+    e0, de0, a0, j0 = start[0, j], start[1, j], start[2, j], start[3, j]
+    c2 = (0.0 if plan else a0) + 10.0 * e0 / T ** 2     # psi''(0) = -10
+    c3 = j0 + 30.0 * de0 / T ** 2                       # third derivative of psi at 0: 0
+    p0 = e0 + tau * (de0 + tau * (0.5 * c2 + tau * c3 / 6.0))
+    p1 = de0 + tau * (c2 + 0.5 * c3 * tau)
+    p2 = c2 + c3 * tau
+    f0, f1, f2 = cutoff(tau / T)
+    f1 = f1 / T
+    f2 = f2 / (T * T)
+    e_s = p0 * f0
+    de_s = p1 * f0 + p0 * f1
+    dde_s = p2 * f0 + 2.0 * p1 * f1 + p0 * f2
+    if plan:                                    # 'snap': the a0 part is a0 T^2 E(tau / T)
+        E, E1, E2 = _plan(snap, knots, tau / T)
+        e_s = e_s + a0 * (T * T) * E
+        de_s = de_s + a0 * T * E1
+        dde_s = dde_s + a0 * E2
+    return q_d - e_s, dq_d - de_s, ddq_d - dde_s
+
+
+@njit(cache=True)
+def reference(times, traj, blend, t0, T, start, plan, snap, knots):
+    """(q_d', dq_d', ddq_d'), each (K, n), at the times (K,) for one run's start (4, n)."""
+    K, n = times.size, traj.shape[1]
+    out = np.empty((3, K, n))
+    for k in range(K):
+        for j in range(n):
+            out[0, k, j], out[1, k, j], out[2, k, j] = _reference(
+                times[k], j, traj, blend, t0, T, start, plan, snap, knots)
+    return out
+
+
+# --- the law at one point, level by level --------------------------------------------------------
+# Arguments shared by the levels (built once per law by rlfj_control.core.law):
+#   flags  (kind, conv, ff_error_terms, blend, plan, has_xI, rho_derivative_error)
+#   c      float64 [sigma, root_sigma, kTL, TLb sqrt n, TmB sqrt n, rel_K, m_L, s_max_L,
+#          s_max_eta, s_max_pi, 2 windup_limit, windup_rate_limit, t0, startup_s, t_k, k_I_L,
+#          h, d]
+#   lp, traj (5, n), two_inv_KT (n), delta (p), snap, knots (N, 4)
+#   act    (11, 2, n): inv_gamma, K_bar, J, B, gamma K_bar, J / gamma, dK_bar, dJ, dB,
+#          gamma dK_bar, dJ / gamma (nominal actuators and residual bounds)
+#   ju     (2, 2): max_j J_U, max_j J_U / gamma per actuator
+#   gains  (11,) of this run: alpha, k_L gamma_2, eps_L, k_eta_i gamma_2, k_pi_i gamma_2,
+#          eps_eta_i, eps_pi_i
+#   start  (4, n), x_I (n), residual (n) of this run
+SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D = range(18)
+
+
+@njit
+def _u_L(t, q, dq, flags, c, lp, traj, two_inv_KT, delta, snap, knots, gains, start, x_I,
+         residual):
+    """u_L, r_L (n) and rho_L at one point (t, q, dq): (3.2), (3.4), (3.15), (3.17) with the
+    nominal feedforward and the residual bound of ModelDerivativeLaw."""
+    kind, conv, ff, blend, plan, has_xI = (flags[0], flags[1], flags[2], flags[3], flags[4],
+                                           flags[5])
+    n = q.size
+    alpha = gains[0]
+    e = np.empty(n)
+    de = np.empty(n)
+    r = np.empty(n)
+    a = np.empty(n)
+    v = np.empty(n)
+    dq_d = np.empty(n)
+    ddq_d = np.empty(n)
+    for j in range(n):
+        q_dj, dq_d[j], ddq_d[j] = _reference(t, j, traj, blend, c[T0], c[TS], start, plan,
+                                             snap, knots)
+        e[j] = q_dj - q[j]
+        de[j] = dq_d[j] - dq[j]
+        r[j] = alpha * e[j] + de[j]                                        # (3.2)
+        a[j] = ddq_d[j] + alpha * de[j]
+        v[j] = dq_d[j] + alpha * e[j]
+    sigma = c[SIGMA]
+    w_full = _mv(kind, conv, lp, q, dq, v, a - residual)                   # (3.4), nominal
+    if ff:
+        w_hat = w_full
+        known = 0.0
+    else:       # feed forward the desired trajectory only; M alpha de_L etc. left to v_L
+        w_hat = _mv(kind, conv, lp, q, dq, dq_d, ddq_d - residual)
+        known = _ns(w_full - w_hat, sigma)
+    rho = (_link_residual(kind, conv, lp, delta, q, dq, v, a, sigma) + known + c[TLB]
+           + c[RELK] * _ns(w_full, sigma))
+    v_L = _robust(r, rho, gains[2], c[S0], sigma, c[ROOT])
+    u_L = two_inv_KT * w_hat + (gains[1] * r + 2.0 * v_L) / c[KTL]        # (3.15), (3.17)
+    if has_xI:          # + k_I x_I, x_I to second order in tau = t - t_k at the point
+        tau = t - c[TK]
+        u_L = u_L + c[KI] * (x_I + tau * e - 0.5 * tau * tau * de)
+    return soft_limit(u_L, c[WL2]), r, rho
+
+
+@njit
+def _along(k, h):
+    """The stencil's step along the state velocity at row k: 0, +h, -h, then 0."""
+    return h if k == 1 else (-h if k == 2 else 0.0)
+
+
+@njit
+def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, gains,
+           start, x_I, residual):
+    """u_eta (2, n), eta (2, n), u_L, r_L (n), rho_L, rho_eta (2,), acc_err at one point
+    (t, q, dq, q_m): (3.7), (3.10) with u_L_dot by central differences along the state
+    velocity (1, dq, ddq_hat), (3.15)."""
+    kind, conv, jac = flags[0], flags[1], flags[6]
+    n = q.size
+    h, d, sigma = c[H], c[D], c[SIGMA]
+    inv_g, Kbar, dKbar = act[0], act[1], act[6]
+    z = qm - q * inv_g                                                      # (3.5)
+    ddq_hat = _forward(kind, conv, lp, q, dq, Kbar[0] * z[0] + Kbar[1] * z[1]) + residual
+    m = 3 + 2 * n if jac else 3
+    uL_all = np.empty((m, n))
+    u_L = np.empty(n)
+    r = np.empty(n)
+    rho_L = 0.0
+    for k in range(m):
+        s = _along(k, h)
+        DQ = dq + s * ddq_hat
+        if k >= 3:
+            DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
+        uk, rk, rhok = _u_L(t + s, q + s * dq, DQ, flags, c, lp, traj, two_inv_KT, delta,
+                            snap, knots, gains, start, x_I, residual)
+        uL_all[k] = uk
+        if k == 0:
+            u_L, r, rho_L = uk, rk, rhok
+    duL = (uL_all[1] - uL_all[2]) / (2.0 * h)
+    acc_err = 0.0
+    deriv_err = 0.0
+    if jac:           # ||d u_L / d dq||_F ||ddq - ddq_hat|| (3.42)-(3.43)
+        J_F = np.empty(n * n)
+        for jo in range(n):
+            for j in range(n):
+                x = (uL_all[3 + 2 * j, jo] - uL_all[4 + 2 * j, jo]) / (2.0 * d)
+                J_F[jo * n + j] = x * x
+        acc_err = (_ns(dKbar[0] * z[0], sigma) + _ns(dKbar[1] * z[1], sigma) + c[TLB]
+                   + _link_residual(kind, conv, lp, delta, q, dq, dq, ddq_hat, sigma)) / c[ML]
+        deriv_err = 0.5 * math.sqrt(_sum(J_F)) * acc_err
+    eta = np.empty((2, n))
+    u_eta = np.empty((2, n))
+    rho_eta = np.empty(2)
+    for i in range(2):
+        eta[i] = 0.5 * u_L - z[i]                                          # (3.7)
+        rho_eta[i] = deriv_err + _ns(dKbar[i] * r, sigma)
+        v_eta = _robust(eta[i], rho_eta[i], gains[7 + i], c[S1], sigma, c[ROOT])
+        u_eta[i] = soft_limit(0.5 * duL + Kbar[i] * r + gains[3 + i] * eta[i] + v_eta,
+                              c[WRL])                                      # (3.15)
+    return u_eta, eta, u_L, r, rho_L, rho_eta, acc_err
+
+
+@njit(cache=True)
+def step(t, q, dq, q_m1, dq_m1, q_m2, dq_m2, flags, c, lp, traj, two_inv_KT, delta, snap,
+         knots, act, ju, gains, start, x_I, residual, out, out_v, out_rho):
+    """One sample of ModelDerivativeLaw for B runs: q, dq, q_m1, dq_m1, q_m2, dq_m2 (B, n),
+    gains (B, 11), start (B, 4, n), x_I, residual (B, n). Writes out (4, B, 2, n): u_m, eta,
+    u_eta, Pi; out_v (4, B, n): r_L, u_L, and the paper's q_d, dq_d (5.2) at t; out_rho
+    (B, 6): rho_L, rho_eta_1, rho_eta_2, rho_pi_1, rho_pi_2, ||x|| (x = [r_L, eta_1, eta_2,
+    Pi_1, Pi_2])."""
+    kind, conv, jac = flags[0], flags[1], flags[6]
+    B, n = q.shape
+    h, d, sigma = c[H], c[D], c[SIGMA]
+    inv_g, Kbar, J, Bm, gK, JoG, dJ, dB, gdK, dJoG = (act[0], act[1], act[2], act[3], act[4],
+                                                     act[5], act[7], act[8], act[9], act[10])
+    m = 3 + 2 * n if jac else 3
+    qmb = np.empty((2, n))
+    dqmb = np.empty((2, n))
+    for b in range(B):
+        qb, dqb = q[b], dq[b]
+        qmb[0], qmb[1], dqmb[0], dqmb[1] = q_m1[b], q_m2[b], dq_m1[b], dq_m2[b]
+        z = qmb - qb * inv_g
+        dz = dqmb - dqb * inv_g
+        ddq_hat = _forward(kind, conv, lp, qb, dqb, Kbar[0] * z[0] + Kbar[1] * z[1]) + residual[b]
+        ueta_all = np.empty((m, 2, n))
+        a_err = 0.0
+        for k in range(m):
+            s = _along(k, h)
+            DQ = dqb + s * ddq_hat
+            if k >= 3:
+                DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
+            QM = qmb + s * dqmb if k == 1 else (qmb - h * dqmb if k == 2 else qmb.copy())
+            ue, et, uL, rL, rhoL, rhoe, ae = _u_eta(
+                t + s, qb + s * dqb, DQ, QM, flags, c, lp, traj, two_inv_KT, delta, snap,
+                knots, act, gains[b], start[b], x_I[b], residual[b])
+            ueta_all[k] = ue
+            if k == 0:
+                out[1, b], out_v[0, b], out_v[1, b] = et, rL, uL
+                out_rho[b, 0], out_rho[b, 1], out_rho[b, 2] = rhoL, rhoe[0], rhoe[1]
+                a_err = ae
+        u_eta = ueta_all[0]
+        du_eta = (ueta_all[1] - ueta_all[2]) / (2.0 * h)
+        jac_F = np.zeros(2)
+        if jac:
+            for i in range(2):
+                J2 = np.empty(n * n)
+                for jo in range(n):
+                    for j in range(n):
+                        x = (ueta_all[3 + 2 * j, i, jo] - ueta_all[4 + 2 * j, i, jo]) / (2.0 * d)
+                        J2[jo * n + j] = x * x
+                jac_F[i] = math.sqrt(_sum(J2))
+        eta = out[1, b]
+        for i in range(2):
+            Pi = u_eta[i] - dz[i]                                          # (3.11)
+            w_hat = (J[i] * du_eta[i] + Bm[i] * dqmb[i] + gK[i] * z[i] + eta[i]
+                     + JoG[i] * ddq_hat)                                    # (3.14), nominal
+            rho_pi = (_ns(dJ[i] * du_eta[i], sigma) + ju[0, i] * jac_F[i] * a_err
+                      + _ns(dB[i] * dqmb[i], sigma) + _ns(gdK[i] * z[i], sigma) + c[TMB]
+                      + _ns(dJoG[i] * ddq_hat, sigma) + ju[1, i] * a_err)
+            v_pi = _robust(Pi, rho_pi, gains[b, 9 + i], c[S2], sigma, c[ROOT])
+            out[0, b, i] = w_hat + gains[b, 5 + i] * Pi + v_pi             # (3.15)
+            out[2, b, i] = u_eta[i]
+            out[3, b, i] = Pi
+            out_rho[b, 3 + i] = rho_pi
+        e2, p2, r2 = eta.ravel(), out[3, b].ravel(), out_v[0, b]
+        out_rho[b, 5] = math.sqrt(_sum(r2 * r2) + _sum(e2 * e2) + _sum(p2 * p2))
+    for j in range(n):                                  # the paper's q_d, dq_d (5.2) at t
+        wt = traj[1, j] * t
+        qd, dqd = traj[0, j] * math.sin(wt) + traj[2, j], traj[3, j] * math.cos(wt)
+        for b in range(B):
+            out_v[2, b, j], out_v[3, b, j] = qd, dqd
+
+
+_WARM = []
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every entry point with the argument types the law
+    passes: about 20 s the first time on the 2-core machine of the README, 0.4 s to load once
+    cached. scripts/setup.sh runs it after the build, and every ModelDerivativeLaw at
+    construction (once per process), so that no sample of a running loop waits for the
+    compiler."""
+    if _WARM:
+        return
+    _WARM.append(True)
+    n = 1
+    one = np.ones((1, n))
+    flags = (SINGLE, SIN, 1, 1, 0, 0, 0)
+    c = np.zeros(18)
+    c[SIGMA], c[KTL], c[TS], c[H], c[D] = 1e-2, 10.0, 1.0, 2e-5, 1e-5
+    lp = np.ones(2 * n + 1)
+    act = np.ones((11, 2, n))
+    out, out_v, out_rho = np.empty((4, 1, 2, n)), np.empty((4, 1, n)), np.empty((1, 6))
+    step(0.0, one, one, one, one, one, one, flags, c, lp, np.ones((5, n)), np.ones(n),
+         np.ones(2 * n), np.zeros(3), np.zeros((3, 4)), act, np.ones((2, 2)), np.ones((1, 11)),
+         np.zeros((1, 4, n)), np.zeros((1, n)), np.zeros((1, n)), out, out_v, out_rho)
+    acc_hat(SINGLE, SIN, lp, np.ones((2, n)), one.copy(), one.copy(), np.ones((1, 2, n)),
+            np.zeros((1, n)))
+    reference(np.zeros(1), np.ones((5, n)), True, 0.0, 1.0, np.zeros((4, n)), False,
+              np.zeros(3), np.zeros((3, 4)))

@@ -1,0 +1,59 @@
+"""The compiled kernel of the 'model' law (rlfj_control.core.law_kernel) against numpy and the
+model: its sums are numpy's, and its nominal link model is the one of core/model.py."""
+import numpy as np
+import pytest
+
+from rlfj_control.core import bounds as bnd
+from rlfj_control.core import law_kernel as kernel
+from rlfj_control.core.config import node_params
+from rlfj_control.core.law import make_law
+
+from conftest import CONFIG
+
+RNG = np.random.default_rng(11)
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 7, 8, 9, 16, 49, 127, 128, 129, 250, 257, 600, 1000])
+def test_sum_is_numpys_add_reduce_bit_for_bit(n):
+    for _ in range(50):
+        a = RNG.standard_normal(n) * 10.0 ** RNG.uniform(-4, 4, n)
+        assert kernel._sum(a) == np.add.reduce(a)
+
+
+@pytest.mark.parametrize('config', ['tuned.yaml', 'two_link.yaml'])
+def test_kernel_link_model_is_the_models(config):
+    """M a + V_m v + G, the forward dynamics (3.42) and the residual bound of
+    bounds.link_residual, at random points: single link bitwise, the 2-link arm's 2 x 2 solve
+    to rounding."""
+    law = make_law(node_params(CONFIG / config, 'controller'))
+    kind, conv, lp = law._k[:3]
+    links, rb, n = law.links, law.rbounds, law.n
+    for _ in range(200):
+        q, dq, v, a, tau = (RNG.normal(scale=3.0, size=n) for _ in range(5))
+        np.testing.assert_array_equal(kernel._mv(kind, conv, lp, q, dq, v, a),
+                                      links.mv_b(q, dq, v, a))
+        assert (kernel._link_residual(kind, conv, lp, rb.delta_theta, q, dq, v, a, law.sigma)
+                == bnd.link_residual(links, rb, q, dq, v, a, law.sigma))
+        got = kernel._forward(kind, conv, lp, q, dq, tau)
+        want = links.forward_b(q, dq, tau)
+        if kind == kernel.SINGLE:
+            np.testing.assert_array_equal(got, want)
+        else:
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_a_batch_is_its_runs_one_by_one():
+    """The kernel loops over the flattened batch: each run of a batch of states gives the
+    numbers of that run alone (same code, no batch arithmetic to round differently)."""
+    cp = node_params(CONFIG / 'tuned.yaml', 'controller')
+    states = RNG.normal(size=(4, 6, 1)) * [[0.1], [1.0], [0.1], [1.0], [0.1], [1.0]]
+    states[:, 0] += np.pi / 2
+    states[:, 2] += np.pi / 2
+    states[:, 4] += np.pi / 2
+    batch = make_law(cp).step(0.0, *np.moveaxis(states, 1, 0))
+    for k in range(4):
+        one = make_law(cp).step(0.0, *states[k])
+        for i in (0, 1):
+            assert np.array_equal(batch.u_m[i][k], one.u_m[i])
+            assert np.array_equal(batch.Pi[i][k], one.Pi[i])
+        assert batch.rho_L[k] == one.rho_L
