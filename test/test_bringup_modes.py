@@ -28,9 +28,12 @@ def test_ctrl_c_mid_run_stops_every_node_and_leaves_a_readable_bag(tmp_path):
     bag = tmp_path / 'bag'
     log = tmp_path / 'bringup.log'
     with open(log, 'w') as out:
+        # SIGINT at its default in the child: a test run started in the background (a shell's
+        # '&') ignores SIGINT, and Python then installs no Ctrl-C handler in what it starts
         proc = subprocess.Popen([executable('bringup'), '--bag', str(bag)], stdout=out,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True)
+                                start_new_session=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         deadline = time.monotonic() + 60
         while 'starting at t = 0' not in log.read_text():
             assert proc.poll() is None and time.monotonic() < deadline, log.read_text()

@@ -13,7 +13,8 @@ change of 1e-16 to 1e-5 N m in u_m). Sums over joints are numpy's pairwise summa
 link gives bitwise the numbers of the numpy implementation this replaced. The 2-link arm's
 M(q)^-1 is a 2 x 2 solve (:func:`_forward`), not LAPACK's: equal to rounding.
 
-Caching: the entry points (:func:`step`, :func:`acc_hat`, :func:`reference`) are cached on
+Caching: the entry points (:func:`step`, :func:`acc_hat`, :func:`reference`,
+:func:`plan_segments`) are cached on
 disk with the helpers they call compiled into them; the helpers are not cached themselves
 (numba 0.68 crashed loading from its cache a helper first compiled as a callee and then
 called from Python), so a Python call of one (``soft_limit``, ``cutoff``) compiles it anew.
@@ -80,36 +81,36 @@ def _half(n):
 
 
 @njit
-def _pw0(a, lo, n):
-    if n > 128:
-        raise ValueError('law_kernel: a sum of more than about 1000 terms')
-    return _pw_block(a, lo, n)
-
-
-@njit
-def _pw1(a, lo, n):
-    if n <= 128:
-        return _pw_block(a, lo, n)
-    n2 = _half(n)
-    return _pw0(a, lo, n2) + _pw0(a, lo + n2, n - n2)
-
-
-@njit
-def _pw2(a, lo, n):
-    if n <= 128:
-        return _pw_block(a, lo, n)
-    n2 = _half(n)
-    return _pw1(a, lo, n2) + _pw1(a, lo + n2, n - n2)
-
-
-@njit
 def _pairwise(a, lo, n):
-    """numpy's pairwise sum of a[lo:lo + n]: blocks of up to 128 terms, halves above (three
-    levels written out, about 1000 terms: numba cannot cache a recursive function)."""
+    """numpy's pairwise sum of a[lo:lo + n]: blocks of up to 128 terms, the two halves added
+    above. Its recursion runs on an explicit stack (numba cannot cache a recursive function):
+    each frame is a range (lo, n) and, once its left half is summed, that half's value."""
     if n <= 128:
         return _pw_block(a, lo, n)
-    n2 = _half(n)
-    return _pw2(a, lo, n2) + _pw2(a, lo + n2, n - n2)
+    f_lo = np.empty(64, np.int64)
+    f_n = np.empty(64, np.int64)
+    f_left = np.empty(64)
+    f_done = np.zeros(64, np.bool_)         # left half summed
+    top = 0
+    f_lo[0], f_n[0] = lo, n
+    while True:
+        if f_n[top] > 128:                   # a new range: descend into its left half
+            top += 1
+            f_lo[top], f_n[top], f_done[top] = f_lo[top - 1], _half(f_n[top - 1]), False
+            continue
+        val = _pw_block(a, f_lo[top], f_n[top])
+        top -= 1
+        while True:                          # hand the value up
+            if top < 0:
+                return val
+            if not f_done[top]:              # a left half: go on with the right one
+                f_left[top], f_done[top] = val, True
+                n2 = _half(f_n[top])
+                top += 1
+                f_lo[top], f_n[top], f_done[top] = f_lo[top - 1] + n2, f_n[top - 1] - n2, False
+                break
+            val = f_left[top] + val          # a right half: this range is summed
+            top -= 1
 
 
 @njit
@@ -172,11 +173,10 @@ def cutoff(s):
 
 
 @njit
-def _plan(snap, knots, s):
-    """(E, E', E'') of :class:`~rlfj_control.core.startup.SnapPlan` at one s (0 for s >= 1),
-    the expressions of :func:`rlfj_control.core.startup.derivatives`."""
-    if s >= 1.0:
-        return 0.0, 0.0, 0.0
+def plan_segment(snap, knots, s):
+    """E and its first four derivatives at one s of the snap plan with knot values ``knots``
+    (:func:`rlfj_control.core.startup.knot_values`; no end conditions imposed: also the basis
+    of the design LP): the polynomial of the knot interval of s (the first one for s < 0)."""
     n = snap.size
     ds = 1.0 / (n - 1)
     k = min(max(int(math.floor(s / ds)), 0), n - 2)
@@ -188,13 +188,46 @@ def _plan(snap, knots, s):
     x3 = x2 * x
     return (P + V * x + A * x2 / 2 + J * x3 / 6 + a * x2 * x2 / 24 + b * x2 * x3 / 120,
             V + A * x + J * x2 / 2 + a * x3 / 6 + b * x2 * x2 / 24,
-            A + J * x + a * x2 / 2 + b * x3 / 6)
+            A + J * x + a * x2 / 2 + b * x3 / 6,
+            J + a * x + b * x2 / 2,
+            a + b * x)
+
+
+@njit(cache=True)
+def plan_segments(snap, knots, s):
+    """:func:`plan_segment` at every s of a 1-D array: (5, K)."""
+    out = np.empty((5, s.size))
+    for k in range(s.size):
+        out[0, k], out[1, k], out[2, k], out[3, k], out[4, k] = plan_segment(snap, knots, s[k])
+    return out
+
+
+@njit
+def _plan(snap, knots, s):
+    """(E, E', E'') of :class:`~rlfj_control.core.startup.SnapPlan` at one s: 0 for s >= 1."""
+    if s >= 1.0:
+        return 0.0, 0.0, 0.0
+    E, E1, E2, _, _ = plan_segment(snap, knots, s)
+    return E, E1, E2
 
 
 # --- the nominal link model (2.1) at one point ----------------------------------------------
 @njit
 def _f(conv, x):
     return math.sin(x) if conv == SIN else math.cos(x)
+
+
+@njit
+def _two_link(conv, lp, q, dq):
+    """M(q) (m00, m01, m11), V_m(q, dq) (v00, v01, v10; v11 = 0) and G(q) (g0, g1) of
+    :class:`~rlfj_control.core.model.TwoLink`, lp = [theta (7), g]."""
+    th, g = lp, lp[7]
+    c2 = math.cos(q[1])
+    h = th[3] * math.sin(q[1])
+    f1, f12 = _f(conv, q[0]), _f(conv, q[0] + q[1])
+    return (th[0] + th[1] + th[2] + 2.0 * th[3] * c2, th[2] + th[3] * c2, th[2],
+            -h * dq[1], -h * (dq[0] + dq[1]), h * dq[0],
+            g * ((th[4] + th[5]) * f1 + th[6] * f12), g * th[6] * f12)
 
 
 @njit
@@ -206,17 +239,9 @@ def _mv(kind, conv, lp, q, dq, v, a):
         for j in range(n):
             out[j] = lp[j] * a[j] + lp[n + j] * _f(conv, q[j])
         return out
-    th, g = lp, lp[7]
-    c2 = math.cos(q[1])
-    m00 = th[0] + th[1] + th[2] + 2.0 * th[3] * c2
-    m01 = th[2] + th[3] * c2
-    m11 = th[2]
-    h = th[3] * math.sin(q[1])
-    v00, v01, v10 = -h * dq[1], -h * (dq[0] + dq[1]), h * dq[0]
-    f1, f12 = _f(conv, q[0]), _f(conv, q[0] + q[1])
-    out[0] = (m00 * a[0] + m01 * a[1]) + (v00 * v[0] + v01 * v[1]) + g * (
-        (th[4] + th[5]) * f1 + th[6] * f12)
-    out[1] = (m01 * a[0] + m11 * a[1]) + (v10 * v[0] + 0.0 * v[1]) + g * th[6] * f12
+    m00, m01, m11, v00, v01, v10, g0, g1 = _two_link(conv, lp, q, dq)
+    out[0] = (m00 * a[0] + m01 * a[1]) + (v00 * v[0] + v01 * v[1]) + g0
+    out[1] = (m01 * a[0] + m11 * a[1]) + (v10 * v[0] + 0.0 * v[1]) + g1
     return out
 
 
@@ -229,16 +254,9 @@ def _forward(kind, conv, lp, q, dq, tau):
         for j in range(n):
             out[j] = (tau[j] - lp[n + j] * _f(conv, q[j])) / lp[j]
         return out
-    th, g = lp, lp[7]
-    c2 = math.cos(q[1])
-    m00 = th[0] + th[1] + th[2] + 2.0 * th[3] * c2
-    m01 = th[2] + th[3] * c2
-    m11 = th[2]
-    h = th[3] * math.sin(q[1])
-    f1, f12 = _f(conv, q[0]), _f(conv, q[0] + q[1])
-    b0 = tau[0] - (-h * dq[1] * dq[0] + -h * (dq[0] + dq[1]) * dq[1]) - g * (
-        (th[4] + th[5]) * f1 + th[6] * f12)
-    b1 = tau[1] - (h * dq[0] * dq[0] + 0.0 * dq[1]) - g * th[6] * f12
+    m00, m01, m11, v00, v01, v10, g0, g1 = _two_link(conv, lp, q, dq)
+    b0 = tau[0] - (v00 * dq[0] + v01 * dq[1]) - g0
+    b1 = tau[1] - (v10 * dq[0] + 0.0 * dq[1]) - g1
     det = m00 * m11 - m01 * m01                   # M is symmetric positive definite
     out[0] = (m11 * b0 - m01 * b1) / det
     out[1] = (m00 * b1 - m01 * b0) / det
@@ -401,9 +419,15 @@ def _u_L(t, q, dq, flags, c, lp, traj, two_inv_KT, delta, snap, knots, gains, st
 
 
 @njit
-def _along(k, h):
-    """The stencil's step along the state velocity at row k: 0, +h, -h, then 0."""
-    return h if k == 1 else (-h if k == 2 else 0.0)
+def _stencil(k, h, d, dq, ddq):
+    """Row k of the derivative stencil around (t, q, dq): the step s along the state velocity
+    (1, dq, ddq) (0, +h, -h, then 0) and the point's dq + s ddq, for rows 3 + 2 j and 4 + 2 j
+    with +/- d on dq_j (the Jacobian in dq for rho_derivative_error)."""
+    s = h if k == 1 else (-h if k == 2 else 0.0)
+    DQ = dq + s * ddq
+    if k >= 3:
+        DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
+    return s, DQ
 
 
 @njit
@@ -424,10 +448,7 @@ def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act
     r = np.empty(n)
     rho_L = 0.0
     for k in range(m):
-        s = _along(k, h)
-        DQ = dq + s * ddq_hat
-        if k >= 3:
-            DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
+        s, DQ = _stencil(k, h, d, dq, ddq_hat)
         uk, rk, rhok = _u_L(t + s, q + s * dq, DQ, flags, c, lp, traj, two_inv_KT, delta,
                             snap, knots, gains, start, x_I, residual)
         uL_all[k] = uk
@@ -482,10 +503,7 @@ def step(t, q, dq, q_m1, dq_m1, q_m2, dq_m2, flags, c, lp, traj, two_inv_KT, del
         ueta_all = np.empty((m, 2, n))
         a_err = 0.0
         for k in range(m):
-            s = _along(k, h)
-            DQ = dqb + s * ddq_hat
-            if k >= 3:
-                DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
+            s, DQ = _stencil(k, h, d, dqb, ddq_hat)
             QM = qmb + s * dqmb if k == 1 else (qmb - h * dqmb if k == 2 else qmb.copy())
             ue, et, uL, rL, rhoL, rhoe, ae = _u_eta(
                 t + s, qb + s * dqb, DQ, QM, flags, c, lp, traj, two_inv_KT, delta, snap,
@@ -555,3 +573,4 @@ def warm_up() -> None:
             np.zeros((1, n)))
     reference(np.zeros(1), np.ones((5, n)), True, 0.0, 1.0, np.zeros((4, n)), False,
               np.zeros(3), np.zeros((3, 4)))
+    plan_segments(np.zeros(3), np.zeros((3, 4)), np.zeros(1))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .law_kernel import plan_segments
 from .params import ParameterError
 
 #: The largest projection allowed, relative to max |snap| (rounding to 6 digits moves ~1e-6).
@@ -89,20 +90,10 @@ class SnapPlan:
 
 
 def derivatives(snap: np.ndarray, knots: np.ndarray, s):
-    """E and its first four derivatives at s, for the knot values ``knots`` of
-    :func:`knot_values` (no end conditions imposed: also for the basis of the design LP)."""
+    """E and its first four derivatives at s (a float or an array), for the knot values
+    ``knots`` of :func:`knot_values` (no end conditions imposed: also for the basis of the
+    design LP). Evaluated by the law's compiled kernel, the one implementation of the plan."""
     s = np.asarray(s, float)
-    n = snap.size
-    ds = 1.0 / (n - 1)
-    k = np.clip(np.floor(s / ds).astype(int), 0, n - 2)
-    x = s - k * ds
-    P, V, A, J = (knots[k, i] for i in range(4))
-    a = snap[k]
-    b = (snap[k + 1] - a) / ds
-    x2 = x * x
-    x3 = x2 * x
-    return (P + V * x + A * x2 / 2 + J * x3 / 6 + a * x2 * x2 / 24 + b * x2 * x3 / 120,
-            V + A * x + J * x2 / 2 + a * x3 / 6 + b * x2 * x2 / 24,
-            A + J * x + a * x2 / 2 + b * x3 / 6,
-            J + a * x + b * x2 / 2,
-            a + b * x)
+    out = plan_segments(np.ascontiguousarray(snap, float), np.ascontiguousarray(knots, float),
+                        np.ascontiguousarray(s.reshape(-1)))
+    return tuple(v.reshape(s.shape) for v in out)
