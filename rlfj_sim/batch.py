@@ -259,6 +259,8 @@ def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[st
                     on_sample(k)
                 reported = max(reported, finished)
         parts = [j.get() for j in jobs]
+        pool.close()        # the workers exit on their own: the with block's terminate()
+        pool.join()         # could kill one holding the task queue's lock (the others hang)
     if on_sample is not None:
         for k in range(reported, min(progress)):
             on_sample(k)
