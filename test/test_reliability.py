@@ -257,11 +257,14 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
     from rlfj_msgs.msg import MotorCommand
 
     node, spin = ros_node
-    states, mstates = Collect(node, wire.JointState, wire.JOINT_STATES), \
-        Collect(node, wire.JointState, wire.MOTOR_STATES)
+    # The recorder takes every sample (it reads its queues in bulk): the test node's own
+    # subscriptions, one callback per message, fall behind the lockstep loop and keep only
+    # windows of each topic. The test node counts commands, to know when to act.
+    bag = tmp_path / 'bag'
     cmds = Collect(node, MotorCommand, wire.MOTOR_COMMANDS)
     config = lockstep_plant_config(tmp_path, duration_s=0.0, start_subscribers=2)
-    Collect(node, Clock, wire.CLOCK)      # the plant starts once /clock has a reader too
+    rec = node_process('rlfj_control.nodes.recorder', ['--ros-args', '-p', f'bag_path:={bag}'])
+    rec.wait_for_line('recording')
     ctl = node_process(CONTROLLER, ['--ros-args', '--params-file', config])
     plant = node_process(PLANT, ['--ros-args', '--params-file', config])
     wait_log(plant, 'starting at t = 0', timeout=30)
@@ -276,51 +279,46 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
         wait_until(future.done, 10, spin, 'the set_parameters answer')
         return future.result().results[0]
 
-    wait_until(lambda: len(cmds.msgs) > 200, 20, spin, '200 commands')
+    wait_until(lambda: len(cmds.msgs) > 300, 20, spin, '300 commands')
     bad = set_k_L(-3.0)
     assert not bad.successful and "'k_L'" in bad.reason and '> 0' in bad.reason
     ok = set_k_L(20.0)
     assert ok.successful
     n = len(cmds.msgs)
-    wait_until(lambda: len(cmds.msgs) > n + 200, 20, spin, '200 more commands')
+    wait_until(lambda: len(cmds.msgs) > n + 300, 20, spin, '300 more commands')
     plant.signal(signal.SIGINT)
     plant.wait()
-    for _ in range(20):
-        spin()
+    ctl.signal(signal.SIGINT)
+    ctl.wait()
+    rec.signal(signal.SIGINT)
+    rec.wait()
     # Every command is the law of one parameter set or the other, applied to the state it
     # answers, and the switch happens once, between two samples.
     p = node_params(config, 'controller')
     old, new = make_law(p), make_law({**p, 'k_L': 20.0})
-    by_stamp = {}
-    for js in states.msgs:
-        by_stamp.setdefault(stamp_ns(js.header.stamp), [None, None])[0] = js
-    for mst in mstates.msgs:
-        by_stamp.setdefault(stamp_ns(mst.header.stamp), [None, None])[1] = mst
+    data = read_bag(bag, require=('/joint_states', '/motor_states', '/motor_commands'))
+    js, ms, mc = data.joint_states, data.motor_states, data.motor_commands
+    at = {int(round(s * 1e9)): k for k, s in enumerate(js.stamp)}
+    assert np.array_equal(np.round(ms.stamp * 1e9), np.round(js.stamp * 1e9))
     which = []
     answered = set()
-    unseen = 0
-    for c in cmds.msgs:
-        ns = stamp_ns(c.header.stamp)
-        if ns in answered and not any(c.u_m1) and not any(c.u_m2):
+    for c in range(len(mc.stamp)):
+        ns = int(round(mc.stamp[c] * 1e9))
+        got = (mc.u_m1[c].tolist(), mc.u_m2[c].tolist())
+        if ns in answered and not any(got[0]) and not any(got[1]):
             continue          # a watchdog zero (a stall of the loaded machine); lockstep ignores it
         answered.add(ns)
         if ns < 10_000_000:
             continue          # the start (zero errors): both laws give (nearly) the same torque
-        js, mst = by_stamp.get(ns, (None, None))
-        if js is None or mst is None:
-            unseen += 1       # the test node fell behind the lockstep loop and lost that state
-            continue
-        qm, dqm = np.array(mst.position), np.array(mst.velocity)
-        args = (ns / 1e9, np.array(js.position), np.array(js.velocity), qm[:1], dqm[:1],
-                qm[1:], dqm[1:])
+        k = at[ns]
+        qm, dqm = ms.position[k], ms.velocity[k]
+        args = (ns / 1e9, js.position[k], js.velocity[k], qm[:1], dqm[:1], qm[1:], dqm[1:])
         u_old, u_new = old.step(*args).u_m, new.step(*args).u_m
-        got = (list(c.u_m1), list(c.u_m2))
         match_old = got == (u_old[0].tolist(), u_old[1].tolist())
         match_new = got == (u_new[0].tolist(), u_new[1].tolist())
         assert match_old or match_new, (ns, got, u_old, u_new)
         which.append('o' if match_old and not match_new else 'n' if match_new else '=')
     trace = ''.join(w for w in which if w != '=')
-    assert unseen < 0.05 * len(cmds.msgs), f'{unseen} of {len(cmds.msgs)} states not seen'
     assert trace.count('o') > 100 and trace.count('n') > 100
     assert trace == 'o' * trace.count('o') + 'n' * trace.count('n')     # one switch
 
