@@ -378,13 +378,6 @@ class ModelDerivativeLaw(_CommandLimit):
         self._J_U_over_g_max = np.max(self.J_U * self.inv_gamma, axis=1)
         self.gamma_2 = bounds.gamma_2                                     # (3.16)
         self.kTL = bounds.kbar_TL
-        self.alpha = _per_joint(_scalar(gains.alpha))                     # G (+ (1,))
-        self.k_L = _per_joint(_scalar(gains.k_L))
-        self.eps_L = _scalar(gains.eps_L)                                 # G
-        self.k_eta = np.asarray(gains.k_eta, float)[..., None]             # G + (2, 1)
-        self.k_pi = np.asarray(gains.k_pi, float)[..., None]
-        self.eps_eta = np.asarray(gains.eps_eta, float)                    # G + (2,)
-        self.eps_pi = np.asarray(gains.eps_pi, float)
         self.sqrt_n = math.sqrt(self.n)
         self._root_sigma = math.sqrt(sigma)
         self._acc_residual = 0.0
