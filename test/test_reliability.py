@@ -266,6 +266,9 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
     rec = node_process('rlfj_control.nodes.recorder', ['--ros-args', '-p', f'bag_path:={bag}'])
     rec.wait_for_line('recording')
     ctl = node_process(CONTROLLER, ['--ros-args', '--params-file', config])
+    # the bag holds the old law's commands only if the recorder's /motor_commands is matched
+    # before the run starts (as bringup waits for it)
+    rec.wait_for_line(r'matched publishers of: .*/motor_commands', timeout=30)
     plant = node_process(PLANT, ['--ros-args', '--params-file', config])
     wait_log(plant, 'starting at t = 0', timeout=30)
     client = node.create_client(SetParameters, '/controller/set_parameters')
