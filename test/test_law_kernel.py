@@ -17,7 +17,8 @@ RNG = np.random.default_rng(11)
 def test_sum_is_numpys_add_reduce_bit_for_bit(n):
     for _ in range(50):
         a = RNG.standard_normal(n) * 10.0 ** RNG.uniform(-4, 4, n)
-        assert kernel._sum(a) == np.add.reduce(a)
+        assert kernel._pairwise(a, 0, n) == np.add.reduce(a)
+        assert kernel._sumsq(a, np.empty(n)) == np.add.reduce(a * a)
 
 
 @pytest.mark.parametrize('config', ['tuned.yaml', 'two_link.yaml'])
@@ -30,11 +31,12 @@ def test_kernel_link_model_is_the_models(config):
     links, rb, n = law.links, law.rbounds, law.n
     for _ in range(200):
         q, dq, v, a, tau = (RNG.normal(scale=3.0, size=n) for _ in range(5))
-        np.testing.assert_array_equal(kernel._mv(kind, conv, lp, q, dq, v, a),
+        np.testing.assert_array_equal(kernel._mv(kind, conv, lp, q, dq, v, a, np.empty(n)),
                                       links.mv_b(q, dq, v, a))
-        assert (kernel._link_residual(kind, conv, lp, rb.delta_theta, q, dq, v, a, law.sigma)
+        assert (kernel._link_residual(kind, conv, lp, rb.delta_theta, q, dq, v, a, law.sigma,
+                                      np.empty(n))
                 == bnd.link_residual(links, rb, q, dq, v, a, law.sigma))
-        got = kernel._forward(kind, conv, lp, q, dq, tau)
+        got = kernel._forward(kind, conv, lp, q, dq, tau, np.empty(n))
         want = links.forward_b(q, dq, tau)
         if kind == kernel.SINGLE:
             np.testing.assert_array_equal(got, want)
@@ -57,3 +59,17 @@ def test_a_batch_is_its_runs_one_by_one():
             assert np.array_equal(batch.u_m[i][k], one.u_m[i])
             assert np.array_equal(batch.Pi[i][k], one.Pi[i])
         assert batch.rho_L[k] == one.rho_L
+
+
+def test_the_kernel_clips_each_actuator_to_its_own_limit():
+    """command_limit_Nm is applied in the kernel, per actuator: the commands are those of the
+    law without a limit, clipped to [-L_i, L_i], and nothing else of the sample changes."""
+    cp = node_params(CONFIG / 'tuned.yaml', 'controller')
+    states = RNG.normal(size=(6, 40, 1)) * [[[0.1]], [[1.0]], [[0.1]], [[1.0]], [[0.1]], [[1.0]]]
+    states[0::2] += np.pi / 2
+    free = make_law(dict(cp, command_limit_Nm=[0.0, 0.0])).step(0.0, *states)
+    limited = make_law(dict(cp, command_limit_Nm=[3.0, 0.5])).step(0.0, *states)
+    for i, lim in enumerate((3.0, 0.5)):
+        assert np.any(np.abs(free.u_m[i]) > lim)
+        assert np.array_equal(limited.u_m[i], np.clip(free.u_m[i], -lim, lim))
+        assert np.array_equal(limited.Pi[i], free.Pi[i])

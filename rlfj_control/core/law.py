@@ -263,6 +263,15 @@ class RobustLaw(_CommandLimit):
 # derivative_mode 'model': the design as the analysis intends
 # =============================================================================================
 
+def _rows(x, shape: tuple, tail: tuple) -> np.ndarray:
+    """x (..., *tail) broadcast to the batch ``shape``, as the kernel's C-contiguous, writeable
+    (B, *tail) (numba compiles read-only or strided arrays as other signatures)."""
+    x = np.asarray(x, float)
+    if x.shape == shape + tail and x.flags.c_contiguous and x.flags.writeable:
+        return x.reshape((-1,) + tail)                  # a view
+    return np.broadcast_to(x, shape + tail).reshape((-1,) + tail).copy()
+
+
 def _pair(x_1, x_2) -> np.ndarray:
     """(x_1, x_2) of shape (..., n) as one array (..., 2, n): np.stack(axis=-2), faster."""
     x_1 = np.asarray(x_1, float)
@@ -338,9 +347,12 @@ class ModelDerivativeLaw(_CommandLimit):
     (:mod:`.law_kernel`, numba), one run after the other over the flattened batch, with the
     expressions and summation order of the numpy implementation it replaced (bitwise the same
     numbers for single links); this class keeps the state between samples (start-up plan,
-    measured acceleration, integral) and builds the kernel's arguments once.
+    measured acceleration, integral) and builds the kernel's arguments once. The command clip
+    of :class:`_CommandLimit` is the kernel's too (the same min/max on each u_mi), so one run's
+    sample is one array in (the six states), one kernel call, and views of one array out.
     """
 
+    _command_limit = None
     FD_STEP_S = 2e-5        # central-difference step along the state velocity [s]
     FD_STEP_DQ = 1e-5       # central-difference step in dq [rad/s] (Jacobians for the rho's)
 
@@ -392,6 +404,9 @@ class ModelDerivativeLaw(_CommandLimit):
         self._start = None      # (e0, de0, a0) of the start-up reference, each (n,)
         self.plan = None        # startup_shape 'snap': the SnapPlan of the a0 part of e_s
         self._zero_arrays = {}
+        self._start_rows = None  # (batch shape, start-up reference as the kernel takes it)
+        self._gain_arg = {}     # batch shape -> the gains as the kernel takes them
+        self._flag_args = {}    # (blend, integral) -> the kernel's flags
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
@@ -452,7 +467,7 @@ class ModelDerivativeLaw(_CommandLimit):
         consts = np.array([self.sigma, self._root_sigma, self.kTL, rb.T_L_bound * self.sqrt_n,
                            rb.T_m_bound * self.sqrt_n, rb.rel_K, rb.m_L, *self.slope_max,
                            2.0 * self.windup_limit, self.windup_rate_limit, 0.0, self.startup_s,
-                           0.0, self.k_I, self.FD_STEP_S, self.FD_STEP_DQ])
+                           0.0, self.k_I, self.FD_STEP_S, self.FD_STEP_DQ, 0.0, 0.0])
         return (kind, conv, lp, traj, 2.0 * self.inv_KT, rb.delta_theta, snap, knots, act, ju,
                 gains, consts)
 
@@ -461,20 +476,25 @@ class ModelDerivativeLaw(_CommandLimit):
         return self._kernel_args()
 
     def _flags(self, blend: bool) -> tuple:
-        kind, conv = self._k[0], self._k[1]
-        return (kind, conv, int(self.ff_error_terms), int(blend), int(self.plan is not None),
-                int(self._xI is not None), int(self.rho_derivative_error))
+        key = (blend, self._xI is not None)
+        flags = self._flag_args.get(key)
+        if flags is None:
+            kind, conv = self._k[0], self._k[1]
+            flags = self._flag_args[key] = (kind, conv, int(self.ff_error_terms), int(blend),
+                                            int(self.plan is not None), int(key[1]),
+                                            int(self.rho_derivative_error))
+        return flags
 
     def _acc(self, q, dq, z, residual) -> np.ndarray:
         """Nominal link acceleration (3.42) at states (..., n), windups (..., 2, n), plus
         ``residual`` (0.0 or (..., n)): the kernel's, as the law sees it."""
         kind, conv, lp = self._k[:3]
         shape, n = q.shape, self.n
-
-        def rows(x, tail):              # (B, tail), C-contiguous and writeable (one signature)
-            return np.array(np.broadcast_to(x, shape[:-1] + tail).reshape((-1,) + tail))
-        return kernel.acc_hat(kind, conv, lp, self.Kbar, rows(q, (n,)), rows(dq, (n,)),
-                              rows(z, (2, n)), rows(residual, (n,))).reshape(shape)
+        b = shape[:-1]
+        residual = (self._zeros(math.prod(b))[1] if type(residual) is float
+                    else _rows(residual, b, (n,)))      # 0.0: none
+        return kernel.acc_hat(kind, conv, lp, self.Kbar, _rows(q, b, (n,)), _rows(dq, b, (n,)),
+                              _rows(z, b, (2, n)), residual).reshape(shape)
 
     def reference(self, t):
         """q_d' = q_d - e_s and its first two derivatives at the times t (array), for one
@@ -505,16 +525,49 @@ class ModelDerivativeLaw(_CommandLimit):
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample at time t [s]; states (..., n) with any leading batch axes."""
         n = self.n
-        q, dq, q_m1, dq_m1, q_m2, dq_m2 = (np.asarray(x, float) for x in
-                                           (q, dq, q_m1, dq_m1, q_m2, dq_m2))
+        t = float(t)
+        try:            # (6, ..., n): one array, one kernel argument
+            X = np.array((q, dq, q_m1, dq_m1, q_m2, dq_m2), float)
+        except ValueError:      # states of different (broadcastable) shapes
+            X = np.stack(np.broadcast_arrays(*(np.asarray(x, float) for x in
+                                               (q, dq, q_m1, dq_m1, q_m2, dq_m2))))
+        self._advance(t, X)
+        gains = self._k[10]
+        if X.ndim == 2 and gains.ndim == 1:         # one run: (n,) arrays and floats
+            out, rho = self._kernel_step(t, X.reshape((6, 1, n)), ())
+            (u_1, u_2, eta_1, eta_2, ue_1, ue_2, Pi_1, Pi_2, r_L, u_L, q_d, dq_d, e_L,
+             de_L) = out[0]
+            rho = rho[0].tolist()
+        else:
+            shape = X.shape[1:-1]
+            if gains.ndim > 1:
+                shape = np.broadcast_shapes(shape, gains.shape[:-1])
+            out, rho = self._kernel_step(t, np.ascontiguousarray(np.broadcast_to(
+                X, (6,) + shape + (n,)).reshape((6, -1, n))), shape)
+            (u_1, u_2, eta_1, eta_2, ue_1, ue_2, Pi_1, Pi_2, r_L, u_L, q_d, dq_d, _, _) = (
+                np.moveaxis(out.reshape(shape + out.shape[1:]), -2, 0))
+            q_d, dq_d = q_d.reshape((-1, n))[0].copy(), dq_d.reshape((-1, n))[0].copy()
+            e_L, de_L = q_d - X[0], dq_d - X[1]
+            rho = [rho[:, k].reshape(shape) for k in range(6)]
+        if self._xI is not None and self._xI[2] is None:
+            self._xI = (self._xI[0], t, e_L)
+        return LawOutput(q_d, dq_d, e_L, de_L, r_L, u_L, (eta_1, eta_2), (ue_1, ue_2),
+                         (Pi_1, Pi_2), (u_1, u_2), rho[0], (rho[1], rho[2]), (rho[3], rho[4]),
+                         self.gamma_2, rho[5])
+
+    def _advance(self, t: float, X: np.ndarray) -> None:
+        """The state the law keeps between samples, at the sample (t, X): the integral of e_L,
+        the measured acceleration residual ('corrected') and, at the first sample, the
+        start-up reference."""
+        q, dq = X[0], X[1]
         if (self.k_I > 0.0 and self._t0 is not None and (self._replanned or not self.corrected)
                 and t >= self._t0 + self.startup_s):      # int e_L dt after the start-up
             x_I = (np.zeros_like(q) if self._xI is None
                    else self._xI[0] + (t - self._xI[1]) * self._xI[2])
-            self._xI = (x_I, t, None)                      # e_L(t) below, from the kernel
+            self._xI = (x_I, t, None)                      # e_L(t) from the kernel, in step
         ddq_hat = None
         if self.corrected or self._t0 is None:
-            z = _pair(q_m1, q_m2) - q[..., None, :] * self.inv_gamma      # (3.5), (..., 2, n)
+            z = _pair(X[2], X[4]) - q[..., None, :] * self.inv_gamma     # (3.5), (..., 2, n)
         if self.corrected:
             self._acc_residual = 0.0
             model_acc = self._acc(q, dq, z, 0.0)
@@ -530,7 +583,7 @@ class ModelDerivativeLaw(_CommandLimit):
         h = self.FD_STEP_S
         if self._t0 is None:            # first sample: the start-up reference
             self._t0 = t                # model link jerk: d/dt ddq_hat along the state velocity
-            dz = _pair(dq_m1, dq_m2) - dq[..., None, :] * self.inv_gamma
+            dz = _pair(X[3], X[5]) - dq[..., None, :] * self.inv_gamma
             if ddq_hat is None:
                 ddq_hat = self._acc(q, dq, z, self._acc_residual)
             ddq_p, ddq_m = (self._acc(q + sg * h * dq, dq + sg * h * ddq_hat, z + sg * h * dz,
@@ -538,61 +591,64 @@ class ModelDerivativeLaw(_CommandLimit):
             q_d0, dq_d0, ddq_d0, dddq_d0 = self.trajectory(t)
             self._start = (q_d0 - q, dq_d0 - dq, ddq_d0 - ddq_hat,
                            dddq_d0 - (ddq_p - ddq_m) / (2.0 * h))
+            self._start_rows = None
         # every stencil time (within 2 h of t) past the start-up: no blend
         self._past_startup = t - self._t0 >= self.startup_s + 3.0 * h
-        kind, conv, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gains, consts = self._k
-        shape = q.shape[:-1] if gains.ndim == 1 else np.broadcast_shapes(q.shape[:-1],
-                                                                          gains.shape[:-1])
-        B = math.prod(shape)
 
-        def flat(x, tail):          # (..., tail) broadcast to the batch, as (B, tail)
-            if x.shape == shape + tail:
-                return np.ascontiguousarray(x).reshape((B,) + tail)      # a view, mostly
-            return np.ascontiguousarray(np.broadcast_to(x, shape + tail).reshape((B,) + tail))
+    def _kernel_step(self, t: float, X: np.ndarray, shape: tuple) -> tuple:
+        """The kernel's sample for the states X (6, B, n), C-contiguous, of the batch
+        ``shape``: its outputs out (B, N_OUT, n) and out_rho (B, 6) (see law_kernel.step)."""
+        B, n = X.shape[1], self.n
+        kind, conv, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gains, c = self._k
+        zeros = self._zeros(B)
         blend = self._start is not None and self.startup_s > 0.0 and not self._past_startup
-        start = (flat(np.stack(np.broadcast_arrays(*self._start), axis=-2), (4, n)) if blend
-                 else self._zeros((B, 4, n)))
-        c = consts.copy()
-        c[kernel.T0] = self._t0
-        x_I = self._zeros((B, n))
+        start = self._start_arg(shape) if blend else zeros[0]
+        c[kernel.T0] = self._t0         # c: this law's constants, the per-sample ones set here
+        x_I = zeros[1]
         if self._xI is not None:
             c[kernel.TK] = self._xI[1]
-            x_I = flat(self._xI[0], (n,))
-        residual = (self._zeros((B, n)) if type(self._acc_residual) is float
-                    else flat(self._acc_residual, (n,)))
-        out = np.empty((4, B, 2, n))                # u_m, eta, u_eta, Pi
-        out_v = np.empty((4, B, n))                 # r_L, u_L, q_d, dq_d
+            x_I = _rows(self._xI[0], shape, (n,))
+        residual = (zeros[1] if type(self._acc_residual) is float
+                    else _rows(self._acc_residual, shape, (n,)))
+        out = np.empty((B, kernel.N_OUT, n))       # u_m, eta, u_eta, Pi, r_L, u_L, ...
         out_rho = np.empty((B, 6))
-        kernel.step(float(t), flat(q, (n,)), flat(dq, (n,)), flat(q_m1, (n,)), flat(dq_m1, (n,)),
-                    flat(q_m2, (n,)), flat(dq_m2, (n,)), self._flags(blend), c, lp, traj,
-                    two_inv_KT, delta, snap, knots, act, ju, flat(gains, (11,)), start, x_I,
-                    residual, out, out_v, out_rho)
-        out = out.reshape((4,) + shape + (2, n))
-        r_L, u_L, q_d, dq_d = out_v.reshape((4,) + shape + (n,))
-        if shape == ():                             # one run: floats
-            q_d, dq_d = q_d.copy(), dq_d.copy()     # (n,) as the trajectory gives them
-            rho = out_rho[0].tolist()
-            x_norm = rho[5]
-        else:
-            q_d, dq_d = q_d.reshape((-1, n))[0].copy(), dq_d.reshape((-1, n))[0].copy()
-            rho = [out_rho[:, k].reshape(shape) for k in range(6)]
-            x_norm = rho[5]
-        e_L = q_d - q
-        if self._xI is not None and self._xI[2] is None:
-            self._xI = (self._xI[0], t, e_L)
-        return self._limited(LawOutput(
-            q_d, dq_d, e_L, dq_d - dq, r_L, u_L, (out[1, ..., 0, :], out[1, ..., 1, :]),
-            (out[2, ..., 0, :], out[2, ..., 1, :]), (out[3, ..., 0, :], out[3, ..., 1, :]),
-            (out[0, ..., 0, :], out[0, ..., 1, :]), rho[0], (rho[1], rho[2]), (rho[3], rho[4]),
-            self.gamma_2, x_norm))
+        kernel.step(t, X, self._flags(blend), c, lp, traj, two_inv_KT, delta, snap, knots, act,
+                    ju, self._gain_rows(shape), start, x_I, residual, out, out_rho)
+        return out, out_rho
 
-    def _zeros(self, shape: tuple) -> np.ndarray:
-        """A zero array of ``shape`` for inputs the kernel does not use this sample, made once
-        per shape (writeable: numba compiles read-only arrays as another signature)."""
-        z = self._zero_arrays.get(shape)
+    def _start_arg(self, shape: tuple) -> np.ndarray:
+        """The start-up reference's (e0, de0, a0, j0) as the kernel takes them, (B, 4, n); made
+        once per start-up."""
+        if self._start_rows is None or self._start_rows[0] != shape:
+            self._start_rows = (shape, _rows(np.stack(np.broadcast_arrays(*self._start),
+                                                      axis=-2), shape, (4, self.n)))
+        return self._start_rows[1]
+
+    def _gain_rows(self, shape: tuple) -> np.ndarray:
+        """The gains as the kernel takes them, (B, 11); made once per batch shape."""
+        g = self._gain_arg.get(shape)
+        if g is None:
+            g = self._gain_arg[shape] = _rows(self._k[10], shape, (11,))
+        return g
+
+    def _zeros(self, B: int) -> tuple:
+        """Zero arrays (B, 4, n) and (B, n) for inputs the kernel does not use this sample, made
+        once per batch size (writeable: numba compiles read-only arrays as another
+        signature)."""
+        z = self._zero_arrays.get(B)
         if z is None:
-            z = self._zero_arrays[shape] = np.zeros(shape)
+            z = self._zero_arrays[B] = (np.zeros((B, 4, self.n)), np.zeros((B, self.n)))
         return z
+
+    @property
+    def command_limit(self):
+        """|u_mi| limits (2,) [N m] or None (:class:`_CommandLimit`); applied in the kernel."""
+        return self._command_limit
+
+    @command_limit.setter
+    def command_limit(self, limit) -> None:
+        self._command_limit = limit
+        self._k[-1][kernel.LIM:kernel.LIM + 2] = 0.0 if limit is None else limit
 
 
 # =============================================================================================

@@ -6,10 +6,22 @@ dozen operations on arrays of n entries. In numpy that was ~300 calls of ~1 us o
 each, 290-370 us a sample here whatever n (issue 5's target is 30 us for n = 1, 100 us for
 n = 7); compiled with numba it is the arithmetic alone.
 
+What a compiled sample costs, and why the code looks as it does: not the arithmetic, but
+numba's own overheads. A call of a non-inlined helper passes every array argument with a
+reference count (increment and decrement) and each small temporary array (``a * b``) is a
+heap allocation; the first version (expressions on arrays, helpers called) spent about
+22 us of a 64 us sample (n = 1) in here. Now every level writes into scratch rows that
+:func:`step` allocates once per call (``N_WL``, ``N_WE``, ``N_WS``), the elementwise
+expressions are loops over joints, and the small helpers are inlined (``inline='always'``;
+also ``_u_L`` and ``_link_residual``, the ones inside the 9-point stencil): about 10 us for
+n = 1 and for n = 7 (the kernel's self time in the profile that
+``python -m benchmarks.run --only law`` prints). Inlining ``_pairwise`` as well tripled the
+compile time (70 s) for no measurable gain, so it is not inlined.
+
 Same numbers: every expression is the one the numpy law evaluated, in the same order (the
 order matters: the law differentiates its own functions numerically, which magnifies a
 change of 1e-16 to 1e-5 N m in u_m). Sums over joints are numpy's pairwise summation
-(:func:`_sum`, numpy's ``add.reduce``, checked against it for 1 to 300 terms), so a single
+(:func:`_pairwise`, numpy's ``add.reduce``, checked against it for 1 to 1000 terms), so a single
 link gives bitwise the numbers of the numpy implementation this replaced. The 2-link arm's
 M(q)^-1 is a 2 x 2 solve (:func:`_forward`), not LAPACK's: equal to rounding.
 
@@ -45,7 +57,7 @@ SIN, COS = 0, 1             # gravity conventions
 
 
 # --- arithmetic helpers -------------------------------------------------------------------
-@njit
+@njit(inline='always')
 def _pw_block(a, lo, n):
     """numpy's pairwise sum of a[lo:lo + n], n <= 128 (umath loops: 8 accumulators)."""
     if n < 8:
@@ -113,30 +125,48 @@ def _pairwise(a, lo, n):
             top -= 1
 
 
-@njit
-def _sum(a):
-    """np.add.reduce of a 1-D array (the same sum, bit for bit)."""
-    return _pairwise(a, 0, a.size)
+@njit(inline='always')
+def _sumsq(y, tmp):
+    """np.add.reduce(y * y) of a 1-D y, bit for bit, squares written to tmp (may be y)."""
+    n = y.size
+    for i in range(n):
+        tmp[i] = y[i] * y[i]
+    return _pairwise(tmp, 0, n)
 
 
-@njit
-def _ns(y, sigma):
-    """||y||_s (3.45): sqrt(y^T y + sigma)."""
-    return math.sqrt(_sum(y * y) + sigma)
+@njit(inline='always')
+def _ns(y, sigma, tmp):
+    """||y||_s (3.45): sqrt(y^T y + sigma); tmp (>= y.size) scratch, may be y."""
+    return math.sqrt(_sumsq(y, tmp) + sigma)
+
+
+@njit(inline='always')
+def _ns_prod(a, b, sigma, tmp):
+    """||a b||_s (3.45) of the elementwise product, without allocating (tmp scratch)."""
+    for i in range(a.size):
+        tmp[i] = a[i] * b[i]
+    return _ns(tmp[:a.size], sigma, tmp)
+
+
+@njit(inline='always')
+def _robust_gain(y, rho, eps, slope_max, sigma, root_sigma, tmp):
+    """The scalar rho^2 / (rho ||y||_m + eps + rho^2 / s_max) of :func:`_robust` (tmp
+    scratch)."""
+    rr = rho * rho
+    den = rho * (math.sqrt(_sumsq(y, tmp) + sigma) - root_sigma) + eps
+    if slope_max > 0.0:
+        den = den + rr / slope_max
+    return rr / den
 
 
 @njit
 def _robust(y, rho, eps, slope_max, sigma, root_sigma):
     """y rho^2 / (rho ||y||_m + eps + rho^2 / s_max) (3.44) with the slope cap of
     ModelDerivativeLaw (s_max <= 0: no cap)."""
-    rr = rho * rho
-    den = rho * (math.sqrt(_sum(y * y) + sigma) - root_sigma) + eps
-    if slope_max > 0.0:
-        den = den + rr / slope_max
-    return y * (rr / den)
+    return y * _robust_gain(y, rho, eps, slope_max, sigma, root_sigma, np.empty(y.size))
 
 
-@njit
+@njit(inline='always')
 def soft_limit(x, limit):
     """x / (1 + (x / L)^4)^(1/4): smooth, odd, |.| < L, x to within (x / L)^4 / 4 relative for
     |x| << L (2.5e-4 at x = 0.18 L); identity for L <= 0. Floats or arrays."""
@@ -147,7 +177,7 @@ def soft_limit(x, limit):
     return x / np.sqrt(np.sqrt(1.0 + y2 * y2))
 
 
-@njit
+@njit(inline='always')
 def cutoff(s):
     """psi(s) = (1 - s)^5 (1 + 5 s + 10 s^2 + 10 s^3) on [0, 1] (0 after): psi, psi', psi''.
 
@@ -212,12 +242,12 @@ def _plan(snap, knots, s):
 
 
 # --- the nominal link model (2.1) at one point ----------------------------------------------
-@njit
+@njit(inline='always')
 def _f(conv, x):
     return math.sin(x) if conv == SIN else math.cos(x)
 
 
-@njit
+@njit(inline='always')
 def _two_link(conv, lp, q, dq):
     """M(q) (m00, m01, m11), V_m(q, dq) (v00, v01, v10; v11 = 0) and G(q) (g0, g1) of
     :class:`~rlfj_control.core.model.TwoLink`, lp = [theta (7), g]."""
@@ -230,11 +260,10 @@ def _two_link(conv, lp, q, dq):
             g * ((th[4] + th[5]) * f1 + th[6] * f12), g * th[6] * f12)
 
 
-@njit
-def _mv(kind, conv, lp, q, dq, v, a):
-    """M(q) a + V_m(q, dq) v + G(q) (3.4) of the nominal links."""
+@njit(inline='always')
+def _mv(kind, conv, lp, q, dq, v, a, out):
+    """M(q) a + V_m(q, dq) v + G(q) (3.4) of the nominal links, written to out (n)."""
     n = q.size
-    out = np.empty(n)
     if kind == SINGLE:
         for j in range(n):
             out[j] = lp[j] * a[j] + lp[n + j] * _f(conv, q[j])
@@ -245,11 +274,11 @@ def _mv(kind, conv, lp, q, dq, v, a):
     return out
 
 
-@njit
-def _forward(kind, conv, lp, q, dq, tau):
-    """Link acceleration M^-1 (tau - V_m dq - G) (3.42) of the nominal links."""
+@njit(inline='always')
+def _forward(kind, conv, lp, q, dq, tau, out):
+    """Link acceleration M^-1 (tau - V_m dq - G) (3.42) of the nominal links, written to
+    out (n)."""
     n = q.size
-    out = np.empty(n)
     if kind == SINGLE:
         for j in range(n):
             out[j] = (tau[j] - lp[n + j] * _f(conv, q[j])) / lp[j]
@@ -263,13 +292,13 @@ def _forward(kind, conv, lp, q, dq, tau):
     return out
 
 
-@njit
-def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma):
+@njit(inline='always')
+def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp):
     """|| sqrt(Y^2 + sigma) delta || (smooth) of :func:`rlfj_control.core.bounds.link_residual`:
-    the bound of the link model's residual; each row of Y summed term by term in order."""
+    the bound of the link model's residual; each row of Y summed term by term in order (tmp
+    (n) scratch)."""
     n = q.size
     p = delta.size
-    per_joint = np.empty(n)
     if kind == SINGLE:
         for j in range(n):
             acc = 0.0
@@ -282,7 +311,7 @@ def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma):
                     y = 0.0
                 term = math.sqrt(y * y + sigma) * delta[k]
                 acc = term if k == 0 else acc + term
-            per_joint[j] = acc
+            tmp[j] = acc
     else:
         g = lp[7]
         c2, s2 = math.cos(q[1]), math.sin(q[1])
@@ -300,8 +329,8 @@ def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma):
             for k in range(7):
                 term = math.sqrt(Y[j, k] * Y[j, k] + sigma) * delta[k]
                 acc = term if k == 0 else acc + term
-            per_joint[j] = acc
-    return math.sqrt(_sum(per_joint * per_joint) + sigma)
+            tmp[j] = acc
+    return math.sqrt(_sumsq(tmp, tmp) + sigma)
 
 
 @njit(cache=True)
@@ -311,12 +340,12 @@ def acc_hat(kind, conv, lp, Kbar, q, dq, z, residual):
     out = np.empty_like(q)
     for b in range(q.shape[0]):
         tau = Kbar[0] * z[b, 0] + Kbar[1] * z[b, 1]
-        out[b] = _forward(kind, conv, lp, q[b], dq[b], tau) + residual[b]
+        out[b] = _forward(kind, conv, lp, q[b], dq[b], tau, out[b]) + residual[b]
     return out
 
 
 # --- the reference q_d' = q_d - e_s (5.2) with the start-up blend -------------------------------
-@njit
+@njit(inline='always')
 def _reference(t, j, traj, blend, t0, T, start, plan, snap, knots):
     """(q_d', dq_d', ddq_d') of joint j at time t. traj (5, n): a, w, c, a w, -a w^2;
     start (4, n): e0, de0, a0, j0 of this run."""
@@ -365,7 +394,7 @@ def reference(times, traj, blend, t0, T, start, plan, snap, knots):
 #   flags  (kind, conv, ff_error_terms, blend, plan, has_xI, rho_derivative_error)
 #   c      float64 [sigma, root_sigma, kTL, TLb sqrt n, TmB sqrt n, rel_K, m_L, s_max_L,
 #          s_max_eta, s_max_pi, 2 windup_limit, windup_rate_limit, t0, startup_s, t_k, k_I_L,
-#          h, d]
+#          h, d, command limit of actuator 1, of actuator 2 (0: none)]
 #   lp, traj (5, n), two_inv_KT (n), delta (p), snap, knots (N, 4)
 #   act    (11, 2, n): inv_gamma, K_bar, J, B, gamma K_bar, J / gamma, dK_bar, dJ, dB,
 #          gamma dK_bar, dJ / gamma (nominal actuators and residual bounds)
@@ -373,177 +402,240 @@ def reference(times, traj, blend, t0, T, start, plan, snap, knots):
 #   gains  (11,) of this run: alpha, k_L gamma_2, eps_L, k_eta_i gamma_2, k_pi_i gamma_2,
 #          eps_eta_i, eps_pi_i
 #   start  (4, n), x_I (n), residual (n) of this run
-SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D = range(18)
+SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D, LIM = range(19)
+N_CONSTS = LIM + 2              # c[LIM], c[LIM + 1]: command limits of actuators 1, 2 [N m]
+# rows of step()'s output, per run: actuator pairs at U_M, ETA, U_ETA, PI, then one row each
+U_M, ETA, U_ETA, PI, R_L, U_L, Q_D, DQ_D, E_L, DE_L = 0, 2, 4, 6, 8, 9, 10, 11, 12, 13
+N_OUT = 14
 
 
-@njit
+# Scratch rows (n each) of the levels, allocated once per call of step():
+#   _u_L:   e, de, a, v, dq_d, ddq_d, a - residual, w_full, w_hat, tmp, tmp
+#   _u_eta: z_1, z_2, tau, ddq_hat, DQ, q + s dq, du_L, r_L, r_L (stencil points), tmp
+#   step:   z_1, z_2, dz_1, dz_2, q_m1, q_m2, dq_m1, dq_m2, tau, ddq_hat, DQ, q + s dq,
+#           QM_1, QM_2, du_eta_1, du_eta_2, eta (dummy), eta (dummy), tmp
+N_WL, N_WE, N_WS = 11, 10, 19
+
+
+@njit(inline='always')
 def _u_L(t, q, dq, flags, c, lp, traj, two_inv_KT, delta, snap, knots, gains, start, x_I,
-         residual):
-    """u_L, r_L (n) and rho_L at one point (t, q, dq): (3.2), (3.4), (3.15), (3.17) with the
-    nominal feedforward and the residual bound of ModelDerivativeLaw."""
+         residual, w, u_out, r_out):
+    """u_L (to u_out), r_L (to r_out) and rho_L (returned) at one point (t, q, dq): (3.2),
+    (3.4), (3.15), (3.17) with the nominal feedforward and the residual bound of
+    ModelDerivativeLaw; w (N_WL, n) scratch."""
     kind, conv, ff, blend, plan, has_xI = (flags[0], flags[1], flags[2], flags[3], flags[4],
                                            flags[5])
     n = q.size
     alpha = gains[0]
-    e = np.empty(n)
-    de = np.empty(n)
-    r = np.empty(n)
-    a = np.empty(n)
-    v = np.empty(n)
-    dq_d = np.empty(n)
-    ddq_d = np.empty(n)
+    e, de, a, v, dq_d, ddq_d, am, w_full, w_hat, tmp, tmp2 = (
+        w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10])
     for j in range(n):
         q_dj, dq_d[j], ddq_d[j] = _reference(t, j, traj, blend, c[T0], c[TS], start, plan,
                                              snap, knots)
         e[j] = q_dj - q[j]
         de[j] = dq_d[j] - dq[j]
-        r[j] = alpha * e[j] + de[j]                                        # (3.2)
+        r_out[j] = alpha * e[j] + de[j]                                    # (3.2)
         a[j] = ddq_d[j] + alpha * de[j]
         v[j] = dq_d[j] + alpha * e[j]
+        am[j] = a[j] - residual[j]
     sigma = c[SIGMA]
-    w_full = _mv(kind, conv, lp, q, dq, v, a - residual)                   # (3.4), nominal
+    _mv(kind, conv, lp, q, dq, v, am, w_full)                              # (3.4), nominal
     if ff:
         w_hat = w_full
         known = 0.0
     else:       # feed forward the desired trajectory only; M alpha de_L etc. left to v_L
-        w_hat = _mv(kind, conv, lp, q, dq, dq_d, ddq_d - residual)
-        known = _ns(w_full - w_hat, sigma)
-    rho = (_link_residual(kind, conv, lp, delta, q, dq, v, a, sigma) + known + c[TLB]
-           + c[RELK] * _ns(w_full, sigma))
-    v_L = _robust(r, rho, gains[2], c[S0], sigma, c[ROOT])
-    u_L = two_inv_KT * w_hat + (gains[1] * r + 2.0 * v_L) / c[KTL]        # (3.15), (3.17)
-    if has_xI:          # + k_I x_I, x_I to second order in tau = t - t_k at the point
-        tau = t - c[TK]
-        u_L = u_L + c[KI] * (x_I + tau * e - 0.5 * tau * tau * de)
-    return soft_limit(u_L, c[WL2]), r, rho
+        for j in range(n):
+            am[j] = ddq_d[j] - residual[j]
+        _mv(kind, conv, lp, q, dq, dq_d, am, w_hat)
+        for j in range(n):
+            tmp[j] = w_full[j] - w_hat[j]
+        known = _ns(tmp, sigma, tmp)
+    rho = (_link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp) + known + c[TLB]
+           + c[RELK] * _ns(w_full, sigma, tmp2))
+    gain = _robust_gain(r_out, rho, gains[2], c[S0], sigma, c[ROOT], tmp)   # v_L = r_L gain
+    tau = t - c[TK]
+    for j in range(n):
+        u = two_inv_KT[j] * w_hat[j] + (gains[1] * r_out[j] + 2.0 * (r_out[j] * gain)) / c[KTL]
+        if has_xI:      # + k_I x_I, x_I to second order in tau = t - t_k at the point
+            u = u + c[KI] * (x_I[j] + tau * e[j] - 0.5 * tau * tau * de[j])
+        u_out[j] = soft_limit(u, c[WL2])                                   # (3.15), (3.17)
+    return rho
+
+
+@njit(inline='always')
+def _stencil(k, h, d, dq, ddq, DQ):
+    """Row k of the derivative stencil around (t, q, dq): the step s along the state velocity
+    (1, dq, ddq) (0, +h, -h, then 0), returned, and the point's dq + s ddq, written to DQ, for
+    rows 3 + 2 j and 4 + 2 j with +/- d on dq_j (the Jacobian in dq for
+    rho_derivative_error)."""
+    s = h if k == 1 else (-h if k == 2 else 0.0)
+    for j in range(dq.size):
+        DQ[j] = dq[j] + s * ddq[j]
+    if k >= 3:
+        DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
+    return s
+
+
+@njit(inline='always')
+def _windups(qm, q, inv_g, z):
+    """z_i = q_mi - q / gamma_i (3.5), qm and z (2, n)."""
+    for i in range(2):
+        for j in range(q.size):
+            z[i, j] = qm[i, j] - q[j] * inv_g[i, j]
 
 
 @njit
-def _stencil(k, h, d, dq, ddq):
-    """Row k of the derivative stencil around (t, q, dq): the step s along the state velocity
-    (1, dq, ddq) (0, +h, -h, then 0) and the point's dq + s ddq, for rows 3 + 2 j and 4 + 2 j
-    with +/- d on dq_j (the Jacobian in dq for rho_derivative_error)."""
-    s = h if k == 1 else (-h if k == 2 else 0.0)
-    DQ = dq + s * ddq
-    if k >= 3:
-        DQ[(k - 3) // 2] += d if (k - 3) % 2 == 0 else -d
-    return s, DQ
+def _sq_jacobian(rows, d, tmp):
+    """||d u / d dq||_F from the +/- d stencil rows (3 + 2 j, 4 + 2 j) of rows (m, n)."""
+    n = rows.shape[1]
+    for jo in range(n):
+        for j in range(n):
+            x = (rows[3 + 2 * j, jo] - rows[4 + 2 * j, jo]) / (2.0 * d)
+            tmp[jo * n + j] = x * x
+    return math.sqrt(_pairwise(tmp, 0, n * n))
 
 
 @njit
 def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, gains,
-           start, x_I, residual):
-    """u_eta (2, n), eta (2, n), u_L, r_L (n), rho_L, rho_eta (2,), acc_err at one point
-    (t, q, dq, q_m): (3.7), (3.10) with u_L_dot by central differences along the state
-    velocity (1, dq, ddq_hat), (3.15)."""
+           start, x_I, residual, wl, we, uL_all, eta, u_eta, rho_eta, jac_tmp):
+    """u_eta (2, n), eta (2, n), rho_eta (2,) (written) and (rho_L, acc_err) (returned) at
+    one point (t, q, dq, q_m): (3.7), (3.10) with u_L_dot by central differences along the
+    state velocity (1, dq, ddq_hat), (3.15). u_L and r_L of the point are uL_all[0] and we[7]
+    afterwards; wl, we, uL_all (m, n), jac_tmp (n^2) scratch."""
     kind, conv, jac = flags[0], flags[1], flags[6]
     n = q.size
     h, d, sigma = c[H], c[D], c[SIGMA]
     inv_g, Kbar, dKbar = act[0], act[1], act[6]
-    z = qm - q * inv_g                                                      # (3.5)
-    ddq_hat = _forward(kind, conv, lp, q, dq, Kbar[0] * z[0] + Kbar[1] * z[1]) + residual
-    m = 3 + 2 * n if jac else 3
-    uL_all = np.empty((m, n))
-    u_L = np.empty(n)
-    r = np.empty(n)
+    z, tau, ddq_hat, DQ, Qs, duL, r, r_k, tmp = (we[0:2], we[2], we[3], we[4], we[5], we[6],
+                                                 we[7], we[8], we[9])
+    _windups(qm, q, inv_g, z)                                                 # (3.5)
+    for j in range(n):
+        tau[j] = Kbar[0, j] * z[0, j] + Kbar[1, j] * z[1, j]
+    _forward(kind, conv, lp, q, dq, tau, ddq_hat)
+    for j in range(n):
+        ddq_hat[j] = ddq_hat[j] + residual[j]
+    m = uL_all.shape[0]
     rho_L = 0.0
     for k in range(m):
-        s, DQ = _stencil(k, h, d, dq, ddq_hat)
-        uk, rk, rhok = _u_L(t + s, q + s * dq, DQ, flags, c, lp, traj, two_inv_KT, delta,
-                            snap, knots, gains, start, x_I, residual)
-        uL_all[k] = uk
+        s = _stencil(k, h, d, dq, ddq_hat, DQ)
+        for j in range(n):
+            Qs[j] = q[j] + s * dq[j]
+        rho_k = _u_L(t + s, Qs, DQ, flags, c, lp, traj, two_inv_KT, delta, snap, knots,
+                     gains, start, x_I, residual, wl, uL_all[k], r if k == 0 else r_k)
         if k == 0:
-            u_L, r, rho_L = uk, rk, rhok
-    duL = (uL_all[1] - uL_all[2]) / (2.0 * h)
+            rho_L = rho_k
+    u_L = uL_all[0]
+    for j in range(n):
+        duL[j] = (uL_all[1, j] - uL_all[2, j]) / (2.0 * h)
     acc_err = 0.0
     deriv_err = 0.0
     if jac:           # ||d u_L / d dq||_F ||ddq - ddq_hat|| (3.42)-(3.43)
-        J_F = np.empty(n * n)
-        for jo in range(n):
-            for j in range(n):
-                x = (uL_all[3 + 2 * j, jo] - uL_all[4 + 2 * j, jo]) / (2.0 * d)
-                J_F[jo * n + j] = x * x
-        acc_err = (_ns(dKbar[0] * z[0], sigma) + _ns(dKbar[1] * z[1], sigma) + c[TLB]
-                   + _link_residual(kind, conv, lp, delta, q, dq, dq, ddq_hat, sigma)) / c[ML]
-        deriv_err = 0.5 * math.sqrt(_sum(J_F)) * acc_err
-    eta = np.empty((2, n))
-    u_eta = np.empty((2, n))
-    rho_eta = np.empty(2)
+        acc_err = (_ns_prod(dKbar[0], z[0], sigma, tmp) + _ns_prod(dKbar[1], z[1], sigma, tmp)
+                   + c[TLB]
+                   + _link_residual(kind, conv, lp, delta, q, dq, dq, ddq_hat, sigma, tmp)
+                   ) / c[ML]
+        deriv_err = 0.5 * _sq_jacobian(uL_all, d, jac_tmp) * acc_err
     for i in range(2):
-        eta[i] = 0.5 * u_L - z[i]                                          # (3.7)
-        rho_eta[i] = deriv_err + _ns(dKbar[i] * r, sigma)
-        v_eta = _robust(eta[i], rho_eta[i], gains[7 + i], c[S1], sigma, c[ROOT])
-        u_eta[i] = soft_limit(0.5 * duL + Kbar[i] * r + gains[3 + i] * eta[i] + v_eta,
-                              c[WRL])                                      # (3.15)
-    return u_eta, eta, u_L, r, rho_L, rho_eta, acc_err
+        for j in range(n):
+            eta[i, j] = 0.5 * u_L[j] - z[i, j]                                 # (3.7)
+        rho_eta[i] = deriv_err + _ns_prod(dKbar[i], r, sigma, tmp)
+        gain = _robust_gain(eta[i], rho_eta[i], gains[7 + i], c[S1], sigma, c[ROOT], tmp)
+        for j in range(n):                                  # (3.15), v_eta_i = eta_i gain
+            u_eta[i, j] = soft_limit(0.5 * duL[j] + Kbar[i, j] * r[j] + gains[3 + i] * eta[i, j]
+                                     + eta[i, j] * gain, c[WRL])
+    return rho_L, acc_err
 
 
 @njit(cache=True)
-def step(t, q, dq, q_m1, dq_m1, q_m2, dq_m2, flags, c, lp, traj, two_inv_KT, delta, snap,
-         knots, act, ju, gains, start, x_I, residual, out, out_v, out_rho):
-    """One sample of ModelDerivativeLaw for B runs: q, dq, q_m1, dq_m1, q_m2, dq_m2 (B, n),
-    gains (B, 11), start (B, 4, n), x_I, residual (B, n). Writes out (4, B, 2, n): u_m, eta,
-    u_eta, Pi; out_v (4, B, n): r_L, u_L, and the paper's q_d, dq_d (5.2) at t; out_rho
-    (B, 6): rho_L, rho_eta_1, rho_eta_2, rho_pi_1, rho_pi_2, ||x|| (x = [r_L, eta_1, eta_2,
-    Pi_1, Pi_2])."""
+def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gains, start,
+         x_I, residual, out, out_rho):
+    """One sample of ModelDerivativeLaw for B runs: X (6, B, n) = q, dq, q_m1, dq_m1, q_m2,
+    dq_m2; gains (B, 11), start (B, 4, n), x_I, residual (B, n). Writes out (B, N_OUT, n), rows
+    U_M..DE_L: u_m1, u_m2 (clipped to c[LIM], c[LIM + 1] where > 0), eta_1, eta_2, u_eta_1,
+    u_eta_2, Pi_1, Pi_2, r_L, u_L, the paper's q_d and dq_d (5.2) at t, e_L = q_d - q and
+    de_L = dq_d - dq; out_rho (B, 6): rho_L, rho_eta_1, rho_eta_2, rho_pi_1, rho_pi_2, ||x||
+    (x = [r_L, eta_1, eta_2, Pi_1, Pi_2]). Allocates its scratch once."""
     kind, conv, jac = flags[0], flags[1], flags[6]
+    q, dq, q_m1, dq_m1, q_m2, dq_m2 = X[0], X[1], X[2], X[3], X[4], X[5]
     B, n = q.shape
     h, d, sigma = c[H], c[D], c[SIGMA]
     inv_g, Kbar, J, Bm, gK, JoG, dJ, dB, gdK, dJoG = (act[0], act[1], act[2], act[3], act[4],
                                                      act[5], act[7], act[8], act[9], act[10])
     m = 3 + 2 * n if jac else 3
-    qmb = np.empty((2, n))
-    dqmb = np.empty((2, n))
+    wl, we, ws = np.empty((N_WL, n)), np.empty((N_WE, n)), np.empty((N_WS, n))
+    uL_all, ueta_all = np.empty((m, n)), np.empty((m, 2, n))
+    flat = np.empty(max(2 * n, n * n))
+    rho_e = np.empty(2)
+    z, dz, qmb, dqmb, tau, ddq_hat, DQ, Qs, QM, du_eta, eta_k, tmp = (
+        ws[0:2], ws[2:4], ws[4:6], ws[6:8], ws[8], ws[9], ws[10], ws[11], ws[12:14],
+        ws[14:16], ws[16:18], ws[18])
     for b in range(B):
-        qb, dqb = q[b], dq[b]
+        qb, dqb, o = q[b], dq[b], out[b]
         qmb[0], qmb[1], dqmb[0], dqmb[1] = q_m1[b], q_m2[b], dq_m1[b], dq_m2[b]
-        z = qmb - qb * inv_g
-        dz = dqmb - dqb * inv_g
-        ddq_hat = _forward(kind, conv, lp, qb, dqb, Kbar[0] * z[0] + Kbar[1] * z[1]) + residual[b]
-        ueta_all = np.empty((m, 2, n))
+        _windups(qmb, qb, inv_g, z)
+        _windups(dqmb, dqb, inv_g, dz)
+        for j in range(n):
+            tau[j] = Kbar[0, j] * z[0, j] + Kbar[1, j] * z[1, j]
+        _forward(kind, conv, lp, qb, dqb, tau, ddq_hat)
+        for j in range(n):
+            ddq_hat[j] = ddq_hat[j] + residual[b, j]
         a_err = 0.0
         for k in range(m):
-            s, DQ = _stencil(k, h, d, dqb, ddq_hat)
-            QM = qmb + s * dqmb if k == 1 else (qmb - h * dqmb if k == 2 else qmb.copy())
-            ue, et, uL, rL, rhoL, rhoe, ae = _u_eta(
-                t + s, qb + s * dqb, DQ, QM, flags, c, lp, traj, two_inv_KT, delta, snap,
-                knots, act, gains[b], start[b], x_I[b], residual[b])
-            ueta_all[k] = ue
+            s = _stencil(k, h, d, dqb, ddq_hat, DQ)
+            for i in range(2):
+                for j in range(n):
+                    QM[i, j] = (qmb[i, j] + s * dqmb[i, j] if k == 1 else
+                                (qmb[i, j] - h * dqmb[i, j] if k == 2 else qmb[i, j]))
+            for j in range(n):
+                Qs[j] = qb[j] + s * dqb[j]
+            rhoL, ae = _u_eta(t + s, Qs, DQ, QM, flags, c, lp, traj, two_inv_KT, delta, snap,
+                              knots, act, gains[b], start[b], x_I[b], residual[b], wl, we,
+                              uL_all, o[ETA:ETA + 2] if k == 0 else eta_k, ueta_all[k], rho_e,
+                              flat)
             if k == 0:
-                out[1, b], out_v[0, b], out_v[1, b] = et, rL, uL
-                out_rho[b, 0], out_rho[b, 1], out_rho[b, 2] = rhoL, rhoe[0], rhoe[1]
+                o[R_L], o[U_L] = we[7], uL_all[0]
+                out_rho[b, 0], out_rho[b, 1], out_rho[b, 2] = rhoL, rho_e[0], rho_e[1]
                 a_err = ae
         u_eta = ueta_all[0]
-        du_eta = (ueta_all[1] - ueta_all[2]) / (2.0 * h)
-        jac_F = np.zeros(2)
-        if jac:
-            for i in range(2):
-                J2 = np.empty(n * n)
-                for jo in range(n):
-                    for j in range(n):
-                        x = (ueta_all[3 + 2 * j, i, jo] - ueta_all[4 + 2 * j, i, jo]) / (2.0 * d)
-                        J2[jo * n + j] = x * x
-                jac_F[i] = math.sqrt(_sum(J2))
-        eta = out[1, b]
         for i in range(2):
-            Pi = u_eta[i] - dz[i]                                          # (3.11)
-            w_hat = (J[i] * du_eta[i] + Bm[i] * dqmb[i] + gK[i] * z[i] + eta[i]
-                     + JoG[i] * ddq_hat)                                    # (3.14), nominal
-            rho_pi = (_ns(dJ[i] * du_eta[i], sigma) + ju[0, i] * jac_F[i] * a_err
-                      + _ns(dB[i] * dqmb[i], sigma) + _ns(gdK[i] * z[i], sigma) + c[TMB]
-                      + _ns(dJoG[i] * ddq_hat, sigma) + ju[1, i] * a_err)
-            v_pi = _robust(Pi, rho_pi, gains[b, 9 + i], c[S2], sigma, c[ROOT])
-            out[0, b, i] = w_hat + gains[b, 5 + i] * Pi + v_pi             # (3.15)
-            out[2, b, i] = u_eta[i]
-            out[3, b, i] = Pi
+            for j in range(n):
+                du_eta[i, j] = (ueta_all[1, i, j] - ueta_all[2, i, j]) / (2.0 * h)
+        eta = o[ETA:ETA + 2]
+        for i in range(2):
+            jac_F = _sq_jacobian(ueta_all[:, i], d, flat) if jac else 0.0
+            Pi = o[PI + i]
+            for j in range(n):
+                Pi[j] = u_eta[i, j] - dz[i, j]                                 # (3.11)
+            rho_pi = (_ns_prod(dJ[i], du_eta[i], sigma, tmp) + ju[0, i] * jac_F * a_err
+                      + _ns_prod(dB[i], dqmb[i], sigma, tmp)
+                      + _ns_prod(gdK[i], z[i], sigma, tmp) + c[TMB]
+                      + _ns_prod(dJoG[i], ddq_hat, sigma, tmp) + ju[1, i] * a_err)
+            gain = _robust_gain(Pi, rho_pi, gains[b, 9 + i], c[S2], sigma, c[ROOT], tmp)
+            lim = c[LIM + i]
+            for j in range(n):
+                w_hat = (J[i, j] * du_eta[i, j] + Bm[i, j] * dqmb[i, j] + gK[i, j] * z[i, j]
+                         + eta[i, j] + JoG[i, j] * ddq_hat[j])              # (3.14), nominal
+                u = w_hat + gains[b, 5 + i] * Pi[j] + Pi[j] * gain          # (3.15), v_pi_i
+                if lim > 0.0:               # the actuator's rating (NaN stays NaN)
+                    u = lim if u > lim else (-lim if u < -lim else u)
+                o[U_M + i, j] = u
+                o[U_ETA + i, j] = u_eta[i, j]
             out_rho[b, 3 + i] = rho_pi
-        e2, p2, r2 = eta.ravel(), out[3, b].ravel(), out_v[0, b]
-        out_rho[b, 5] = math.sqrt(_sum(r2 * r2) + _sum(e2 * e2) + _sum(p2 * p2))
+        x2 = _sumsq(o[R_L], tmp)
+        for i in range(2):
+            for j in range(n):
+                flat[i * n + j] = eta[i, j] * eta[i, j]
+        x2 = x2 + _pairwise(flat, 0, 2 * n)
+        for i in range(2):
+            for j in range(n):
+                flat[i * n + j] = o[PI + i, j] * o[PI + i, j]
+        out_rho[b, 5] = math.sqrt(x2 + _pairwise(flat, 0, 2 * n))
     for j in range(n):                                  # the paper's q_d, dq_d (5.2) at t
         wt = traj[1, j] * t
         qd, dqd = traj[0, j] * math.sin(wt) + traj[2, j], traj[3, j] * math.cos(wt)
         for b in range(B):
-            out_v[2, b, j], out_v[3, b, j] = qd, dqd
+            out[b, Q_D, j], out[b, DQ_D, j] = qd, dqd
+            out[b, E_L, j], out[b, DE_L, j] = qd - q[b, j], dqd - dq[b, j]     # (3.1)
 
 
 _WARM = []
@@ -561,14 +653,14 @@ def warm_up() -> None:
     n = 1
     one = np.ones((1, n))
     flags = (SINGLE, SIN, 1, 1, 0, 0, 0)
-    c = np.zeros(18)
+    c = np.zeros(N_CONSTS)
     c[SIGMA], c[KTL], c[TS], c[H], c[D] = 1e-2, 10.0, 1.0, 2e-5, 1e-5
     lp = np.ones(2 * n + 1)
     act = np.ones((11, 2, n))
-    out, out_v, out_rho = np.empty((4, 1, 2, n)), np.empty((4, 1, n)), np.empty((1, 6))
-    step(0.0, one, one, one, one, one, one, flags, c, lp, np.ones((5, n)), np.ones(n),
+    out, out_rho = np.empty((1, N_OUT, n)), np.empty((1, 6))
+    step(0.0, np.ones((6, 1, n)), flags, c, lp, np.ones((5, n)), np.ones(n),
          np.ones(2 * n), np.zeros(3), np.zeros((3, 4)), act, np.ones((2, 2)), np.ones((1, 11)),
-         np.zeros((1, 4, n)), np.zeros((1, n)), np.zeros((1, n)), out, out_v, out_rho)
+         np.zeros((1, 4, n)), np.zeros((1, n)), np.zeros((1, n)), out, out_rho)
     acc_hat(SINGLE, SIN, lp, np.ones((2, n)), one.copy(), one.copy(), np.ones((1, 2, n)),
             np.zeros((1, n)))
     reference(np.zeros(1), np.ones((5, n)), True, 0.0, 1.0, np.zeros((4, n)), False,
