@@ -1,7 +1,11 @@
-"""The compiled kernel of the 'model' law (rlfj_control.core.law_kernel) against numpy and the
-model: its sums are numpy's, and its nominal link model is the one of core/model.py."""
+"""The compiled kernels of the laws (rlfj_control.core.law_kernel) against numpy and the model:
+their sums are numpy's, the 'model' law's nominal link model is the one of core/model.py, and a
+batch is its runs one by one."""
 import numpy as np
 import pytest
+import yaml
+
+from benchmarks.system import with_joints
 
 from rlfj_control.core import bounds as bnd
 from rlfj_control.core import law_kernel as kernel
@@ -73,3 +77,20 @@ def test_the_kernel_clips_each_actuator_to_its_own_limit():
         assert np.any(np.abs(free.u_m[i]) > lim)
         assert np.array_equal(limited.u_m[i], np.clip(free.u_m[i], -lim, lim))
         assert np.array_equal(limited.Pi[i], free.Pi[i])
+
+
+@pytest.mark.parametrize('smooth', [False, True])
+def test_a_paper_law_batch_is_its_runs_one_by_one(tmp_path, smooth):
+    """RobustLaw's compiled path (law_kernel.paper_step: n > 1 or a batch) gives each run of
+    a batch the numbers of that run alone, here for three joints."""
+    path = tmp_path / 'paper3.yaml'
+    path.write_text(yaml.safe_dump(with_joints(CONFIG / 'paper.yaml', 3)))
+    cp = dict(node_params(path, 'controller'), smooth_norms=smooth)
+    states = RNG.normal(size=(6, 5, 3))
+    batch = make_law(cp).step(0.7, *states)
+    for k in range(5):
+        one = make_law(cp).step(0.7, *states[:, k])
+        for i in (0, 1):
+            assert np.array_equal(batch.u_m[i][k], one.u_m[i])
+            assert np.array_equal(batch.eta[i][k], one.eta[i])
+        assert batch.rho_pi[1][k] == one.rho_pi[1] and batch.x_norm[k] == one.x_norm

@@ -2,7 +2,7 @@
 
 An independent evaluation of the paper's formulas (numpy.linalg.norm, the bounds' fields, no
 code of the law) is compared with every output of :class:`LawOutput` to 1e-12 relative; and the
-one-joint sample on Python floats is compared with the same sample through numpy arrays. The
+one-joint sample on Python floats is compared with the same sample through the compiled kernel. The
 closed-form inertia extremes of single links are compared with the parameter-box grid.
 """
 import dataclasses
@@ -127,7 +127,9 @@ def fields(out, pick=lambda x: x):
 @pytest.mark.parametrize('smooth', [False, True])
 def test_one_joint_floats_equal_the_array_arithmetic(tmp_path, smooth):
     """One joint and one sample run on Python floats; the same sample as a batch of one
-    (arrays (1, 1)) and as candidate 0 of a batch of gains runs on numpy: equal to the bit."""
+    (arrays (1, 1)) and as candidate 0 of a batch of gains runs compiled (law_kernel.paper_step):
+    equal to the bit here (the floats' ** 0.5 and the kernel's sqrt can differ in the last bit,
+    about 1 argument in 1200; none of these samples meets one)."""
     p = controller(tmp_path, 'paper.yaml', 1, smooth_norms=smooth, sigma=1e-3)
     law = RobustLaw.from_params(p)
     batch = RobustLaw.from_params(p, gains_of_rows(np.array([gain_row(p), 1.1 * gain_row(p)])))

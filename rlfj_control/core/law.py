@@ -148,6 +148,92 @@ class _CommandLimit:
         return out
 
 
+# --- what the compiled laws (law_kernel) share: their arguments and outputs ---------------------
+def _gain_matrix(g: Gains, gamma_2: float) -> np.ndarray:
+    """The gains as (3.15) multiplies them, per run, G + (11,), the compiled laws' layout
+    (law_kernel): alpha, k_L gamma_2, eps_L, k_eta_i gamma_2, k_pi_i gamma_2, eps_eta_i,
+    eps_pi_i."""
+    k_eta, k_pi = np.asarray(g.k_eta, float), np.asarray(g.k_pi, float)
+    eps_eta, eps_pi = np.asarray(g.eps_eta, float), np.asarray(g.eps_pi, float)
+    cols = [np.asarray(c, float) for c in (
+        g.alpha, _scalar(g.k_L) * gamma_2, g.eps_L, k_eta[..., 0] * gamma_2,
+        k_eta[..., 1] * gamma_2, k_pi[..., 0] * gamma_2, k_pi[..., 1] * gamma_2,
+        eps_eta[..., 0], eps_eta[..., 1], eps_pi[..., 0], eps_pi[..., 1])]
+    shape = np.broadcast_shapes(*(c.shape for c in cols))
+    return np.stack([np.broadcast_to(c, shape) for c in cols], axis=-1)
+
+
+def _trajectory_arg(tr: Sinusoid, n: int) -> np.ndarray:
+    """q_d (5.2) as the kernels take it, (5, n): a, w, c, a w, -a w^2."""
+    aw, aw2, _ = tr._factors
+    return np.stack([np.broadcast_to(np.asarray(v, float), (n,))
+                     for v in (tr.amplitude, tr.omega, tr.offset, aw, aw2)])
+
+
+def _states(q, dq, q_m1, dq_m1, q_m2, dq_m2) -> np.ndarray:
+    """One sample's six states as one array (6, ..., n), the compiled laws' input."""
+    try:
+        return np.array((q, dq, q_m1, dq_m1, q_m2, dq_m2), float)
+    except ValueError:      # states of different (broadcastable) shapes
+        return np.stack(np.broadcast_arrays(*(np.asarray(x, float) for x in
+                                              (q, dq, q_m1, dq_m1, q_m2, dq_m2))))
+
+
+def _batch(X: np.ndarray, gains: np.ndarray) -> tuple:
+    """(batch shape, X as (6, B, n) C-contiguous) for states X (6, ..., n) and the gain matrix
+    G + (11,): the batch is the states' and the gains' broadcast."""
+    n = X.shape[-1]
+    if X.ndim == 2 and gains.ndim == 1:          # one run: a view, no broadcast
+        return (), X.reshape((6, 1, n))
+    shape = X.shape[1:-1]
+    if gains.ndim > 1:
+        shape = np.broadcast_shapes(shape, gains.shape[:-1])
+    return shape, np.ascontiguousarray(np.broadcast_to(X, (6,) + shape + (n,)).reshape(
+        (6, -1, n)))
+
+
+def _law_output(out: np.ndarray, rho: np.ndarray, shape: tuple, X: np.ndarray,
+                gamma_2: float) -> LawOutput:
+    """The LawOutput of a compiled sample: out (B, N_OUT, n) and rho (B, 6) of the batch
+    ``shape`` (law_kernel.step's layout), for the states X (6, ..., n). One run: views of one
+    array and floats; a batch: arrays of the batch shape, q_d and dq_d (n,) as the trajectory
+    gives them."""
+    if shape == ():
+        (u_1, u_2, eta_1, eta_2, ue_1, ue_2, Pi_1, Pi_2, r_L, u_L, q_d, dq_d, e_L,
+         de_L) = out[0]
+        rho = rho[0].tolist()
+    else:
+        n = out.shape[-1]
+        (u_1, u_2, eta_1, eta_2, ue_1, ue_2, Pi_1, Pi_2, r_L, u_L, q_d, dq_d, _, _) = (
+            np.moveaxis(out.reshape(shape + out.shape[1:]), -2, 0))
+        q_d, dq_d = q_d.reshape((-1, n))[0].copy(), dq_d.reshape((-1, n))[0].copy()
+        e_L, de_L = q_d - X[0], dq_d - X[1]
+        rho = [rho[:, k].reshape(shape) for k in range(6)]
+    return LawOutput(q_d, dq_d, e_L, de_L, r_L, u_L, (eta_1, eta_2), (ue_1, ue_2),
+                     (Pi_1, Pi_2), (u_1, u_2), rho[0], (rho[1], rho[2]), (rho[3], rho[4]),
+                     gamma_2, rho[5])
+
+
+class _GainRows:
+    """The gain matrix of a compiled law broadcast to a batch shape, (B, 11), made once per
+    shape (``_gain_arg`` dict, ``_gain_mat`` G + (11,))."""
+
+    def _gain_rows(self, shape: tuple) -> np.ndarray:
+        g = self._gain_arg.get(shape)
+        if g is None:
+            g = self._gain_arg[shape] = _rows(self._gain_mat, shape, (11,))
+        return g
+
+
+def _rows(x, shape: tuple, tail: tuple) -> np.ndarray:
+    """x (..., *tail) broadcast to the batch ``shape``, as the kernel's C-contiguous, writeable
+    (B, *tail) (numba compiles read-only or strided arrays as other signatures)."""
+    x = np.asarray(x, float)
+    if x.shape == shape + tail and x.flags.c_contiguous and x.flags.writeable:
+        return x.reshape((-1,) + tail)                  # a view
+    return np.broadcast_to(x, shape + tail).reshape((-1,) + tail).copy()
+
+
 def _robust_term(y: np.ndarray, rho_s: float, rho_m: float, ny_m: float, eps: float) -> np.ndarray:
     """y rho_s^2 / (rho_m ||y||_m + eps): the form of v_L, v_eta_i, v_pi_i (3.17), (3.44).
 
@@ -157,17 +243,21 @@ def _robust_term(y: np.ndarray, rho_s: float, rho_m: float, ny_m: float, eps: fl
     return y * _per_joint(rho_s * rho_s / (rho_m * ny_m + eps))
 
 
-class RobustLaw(_CommandLimit):
+class RobustLaw(_CommandLimit, _GainRows):
     """u_m1, u_m2 from (3.15)-(3.17), with bounding functions from :mod:`.bounds`.
 
     ``derivative_mode='zero'`` is the paper's Section V simulation: u_L_dot = u_eta_dot = 0 in
     (3.10) and (3.14). With ``smooth_norms`` the robust terms use (3.44)-(3.45).
 
-    Speed: every constant (bounds, gains times gamma_2) is evaluated once here. For one joint
-    with one run's gains, a sample of one joint runs :meth:`step`'s same expressions on Python
-    floats (bounds :meth:`~.bounds.ModelBounds.as_floats`, trajectory
-    :meth:`~.trajectory.Sinusoid.as_floats`, :mod:`math` for sin and cos) and returns arrays (1,)
-    as for any n: the same operations in the same order, without a numpy call per operation.
+    Speed: every constant (bounds, gains times gamma_2) is evaluated once here. A sample of one
+    joint with one run's gains runs on Python floats (bounds
+    :meth:`~.bounds.ModelBounds.as_floats`, trajectory :meth:`~.trajectory.Sinusoid.as_floats`,
+    :mod:`math` for sin and cos, :func:`.bounds.rho_L`, :func:`.bounds.rho_eta`,
+    :func:`.bounds.rho_pi`) and returns arrays (1,) as for any n; every other sample (n > 1,
+    batches of states or gains) runs compiled (:func:`.law_kernel.paper_step`, the same
+    expressions in the same order). The two agree to rounding: the floats' ``** 0.5`` is the
+    C library's pow, the kernel's (and numpy's for arrays) is sqrt, which differ in the last
+    bit for about 1 in 1200 arguments.
     """
 
     def __init__(self, nominal, bounds: bnd.ModelBounds, gains: Gains, trajectory: Sinusoid,
@@ -177,26 +267,34 @@ class RobustLaw(_CommandLimit):
         self.gains = gains
         self.trajectory = trajectory
         self.smooth_norms = smooth_norms
-        self._norm_s, self._norm_m = _norms(smooth_norms, sigma)
-        # gains as factors of (..., n) vectors; epsilons of batch shape G, per actuator
-        self._alpha = _per_joint(_scalar(gains.alpha))
-        self._eps_L = _scalar(gains.eps_L)
-        self._eps_eta = [_scalar(np.asarray(gains.eps_eta)[..., i]) for i in (0, 1)]
-        self._eps_pi = [_scalar(np.asarray(gains.eps_pi)[..., i]) for i in (0, 1)]
         self._gamma_2 = bounds.gamma_2                                    # (3.16)
         self._kbar_TL = bounds.kbar_TL                                    # (2.10)
-        g2 = self._gamma_2       # k gamma_2 of (3.15), as the step multiplies them, (k g2) y
-        self._kg_L = _per_joint(_scalar(gains.k_L)) * g2
-        self._kg_eta = [_per_joint(_scalar(np.asarray(gains.k_eta)[..., i])) * g2 for i in (0, 1)]
-        self._kg_pi = [_per_joint(_scalar(np.asarray(gains.k_pi)[..., i])) * g2 for i in (0, 1)]
-        # one joint: per-joint constants as floats; one run's gains: float samples run on floats
-        one = nominal.n == 1
-        self._b = bounds.as_floats() if one else bounds
-        self._floats = one and all(isinstance(g, float) for g in (
-            self._alpha, self._kg_L, self._eps_L, *self._kg_eta, *self._kg_pi, *self._eps_eta,
-            *self._eps_pi))
-        self._trajectory_floats = trajectory.as_floats() if self._floats else None
-        self._inv_gamma = tuple(1.0 / g for g in self._b.gamma)
+        self._gain_mat = _gain_matrix(gains, self._gamma_2)     # k gamma_2 of (3.15), per run
+        self._gain_arg = {}
+        n = nominal.n
+        # one joint, one run's gains: the float path's constants (the gain row as floats)
+        self._floats = n == 1 and self._gain_mat.ndim == 1
+        if self._floats:
+            self._norm_s, self._norm_m = _norms(smooth_norms, sigma)
+            (self._alpha, self._kg_L, self._eps_L, *kg, eps_eta_1, eps_eta_2, eps_pi_1,
+             eps_pi_2) = self._gain_mat.tolist()
+            self._kg_eta, self._kg_pi = kg[0:2], kg[2:4]
+            self._eps_eta, self._eps_pi = (eps_eta_1, eps_eta_2), (eps_pi_1, eps_pi_2)
+            self._b = bounds.as_floats()
+            self._trajectory_floats = trajectory.as_floats()
+            self._inv_gamma = tuple(1.0 / g for g in self._b.gamma)
+        # the kernel's constants (law_kernel.paper_step)
+        b = bounds
+        self._conv = {'sin': kernel.SIN, 'cos': kernel.COS, 'const': kernel.CONST_G}[
+            b.convention]
+        self._c = np.array([sigma, math.sqrt(sigma), b.m_U, b.m_L, b.T_L_norm, b.T_m_norm,
+                            b.kbar_TL, *b.j_over_gamma])
+        self._act = np.array([[np.broadcast_to(np.asarray(x, float), (n,)) for x in pair]
+                              for pair in ((1.0 / b.gamma[0], 1.0 / b.gamma[1]), b.kbar_U,
+                                           b.b_U, b.gk_U)])
+        self._g_U = np.array(np.broadcast_to(np.asarray(b.g_U, float), (n,)))
+        self._traj = _trajectory_arg(trajectory, n)
+        kernel.warm_up()
 
     @classmethod
     def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'RobustLaw':
@@ -217,14 +315,23 @@ class RobustLaw(_CommandLimit):
         return _robust_term(y, rho, rho, self._norm_s(y), eps), rho
 
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
-        """One sample of the law at time t [s] from measured link and rotor states."""
-        floats = self._floats and np.shape(q) == (1,)    # one joint, one sample: Python floats
-        if floats:
-            t, q, dq, q_m1, dq_m1, q_m2, dq_m2 = (float(t), float(q[0]), float(dq[0]),
-                                                  float(q_m1[0]), float(dq_m1[0]),
-                                                  float(q_m2[0]), float(dq_m2[0]))
+        """One sample of the law at time t [s] from measured link and rotor states (..., n)."""
+        if self._floats and np.shape(q) == (1,):          # one joint, one sample: floats
+            return self._limited(self._step_floats(float(t), float(q[0]), float(dq[0]),
+                                                   float(q_m1[0]), float(dq_m1[0]),
+                                                   float(q_m2[0]), float(dq_m2[0])))
+        X = _states(q, dq, q_m1, dq_m1, q_m2, dq_m2)
+        shape, X3 = _batch(X, self._gain_mat)
+        out = np.empty((X3.shape[1], kernel.N_OUT, X3.shape[2]))
+        rho = np.empty((X3.shape[1], 6))
+        kernel.paper_step(float(t), X3, self._conv, bool(self.smooth_norms), self._c,
+                          self._traj, self._act, self._g_U, self._gain_rows(shape), out, rho)
+        return self._limited(_law_output(out, rho, shape, X, self._gamma_2))
+
+    def _step_floats(self, t, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
+        """:meth:`step` of one joint on Python floats."""
         b = self._b
-        q_d, dq_d, ddq_d, _ = (self._trajectory_floats if floats else self.trajectory)(t)
+        q_d, dq_d, ddq_d, _ = self._trajectory_floats(t)
         e_L = q_d - q                                                     # (3.1)
         de_L = dq_d - dq
         r_L = self._alpha * e_L + de_L                                    # (3.2)
@@ -252,25 +359,15 @@ class RobustLaw(_CommandLimit):
 
         x_norm = (_sumsq(r_L) + (_sumsq(eta[0]) + _sumsq(eta[1]))
                   + (_sumsq(Pi[0]) + _sumsq(Pi[1]))) ** 0.5
-        vectors = (q_d, dq_d, e_L, de_L, r_L, u_L, *eta, *u_eta, *Pi, *u_m)
-        if floats:                                  # arrays (1,), as for any number of joints
-            vectors = tuple(np.array(vectors).reshape(len(vectors), 1))
-        return self._limited(LawOutput(*vectors[:6], vectors[6:8], vectors[8:10],
-                                       vectors[10:12], vectors[12:14], rho_L, tuple(rho_eta),
-                                       tuple(rho_pi), self._gamma_2, x_norm))
+        vectors = tuple(np.array((q_d, dq_d, e_L, de_L, r_L, u_L, *eta, *u_eta, *Pi,
+                                  *u_m)).reshape(14, 1))            # arrays (1,), as for any n
+        return LawOutput(*vectors[:6], vectors[6:8], vectors[8:10], vectors[10:12],
+                         vectors[12:14], rho_L, tuple(rho_eta), tuple(rho_pi), self._gamma_2,
+                         x_norm)
 
 # =============================================================================================
 # derivative_mode 'model': the design as the analysis intends
 # =============================================================================================
-
-def _rows(x, shape: tuple, tail: tuple) -> np.ndarray:
-    """x (..., *tail) broadcast to the batch ``shape``, as the kernel's C-contiguous, writeable
-    (B, *tail) (numba compiles read-only or strided arrays as other signatures)."""
-    x = np.asarray(x, float)
-    if x.shape == shape + tail and x.flags.c_contiguous and x.flags.writeable:
-        return x.reshape((-1,) + tail)                  # a view
-    return np.broadcast_to(x, shape + tail).reshape((-1,) + tail).copy()
-
 
 def _pair(x_1, x_2) -> np.ndarray:
     """(x_1, x_2) of shape (..., n) as one array (..., 2, n): np.stack(axis=-2), faster."""
@@ -285,7 +382,7 @@ _soft_limit = kernel.soft_limit      # floats or arrays, compiled (law_kernel)
 _cutoff = kernel.cutoff
 
 
-class ModelDerivativeLaw(_CommandLimit):
+class ModelDerivativeLaw(_CommandLimit, _GainRows):
     """The paper's cascade (3.1)-(3.17) with u_L_dot and u_eta_dot computed, not dropped.
 
     Why this and not the 'zero' shortcut: without 1/2 u_L_dot in w_eta_i (3.10), the eta_i
@@ -443,10 +540,7 @@ class ModelDerivativeLaw(_CommandLimit):
             kind = kernel.TWO
             lp = np.concatenate((links.theta(), [links.gravity]))
         conv = kernel.SIN if links.convention == 'sin' else kernel.COS
-        tr = self.trajectory
-        aw, aw2, _ = tr._factors
-        traj = np.stack([np.broadcast_to(np.asarray(v, float), (n,))
-                         for v in (tr.amplitude, tr.omega, tr.offset, aw, aw2)])
+        traj = _trajectory_arg(self.trajectory, n)
         rb = self.rbounds
         act = np.stack((self.inv_gamma, self.Kbar, self.J, self.B, self.gamma * self.Kbar,
                         self.J * self.inv_gamma, self.dKbar, self.dJ, self.dB,
@@ -455,15 +549,7 @@ class ModelDerivativeLaw(_CommandLimit):
         plan = self.plan
         snap = plan.snap if plan is not None else np.zeros(3)
         knots = plan.knots if plan is not None else np.zeros((3, 4))
-        g, g2 = self.gains, self.gamma_2         # the gains as (3.15) multiplies them, per run
-        k_eta, k_pi = np.asarray(g.k_eta, float), np.asarray(g.k_pi, float)
-        eps_eta, eps_pi = np.asarray(g.eps_eta, float), np.asarray(g.eps_pi, float)
-        cols = [np.asarray(c, float) for c in (
-            g.alpha, _scalar(g.k_L) * g2, g.eps_L, k_eta[..., 0] * g2, k_eta[..., 1] * g2,
-            k_pi[..., 0] * g2, k_pi[..., 1] * g2, eps_eta[..., 0], eps_eta[..., 1],
-            eps_pi[..., 0], eps_pi[..., 1])]
-        shape = np.broadcast_shapes(*(c.shape for c in cols))
-        gains = np.stack([np.broadcast_to(c, shape) for c in cols], axis=-1)      # G + (11,)
+        gains = _gain_matrix(self.gains, self.gamma_2)
         consts = np.array([self.sigma, self._root_sigma, self.kTL, rb.T_L_bound * self.sqrt_n,
                            rb.T_m_bound * self.sqrt_n, rb.rel_K, rb.m_L, *self.slope_max,
                            2.0 * self.windup_limit, self.windup_rate_limit, 0.0, self.startup_s,
@@ -474,6 +560,10 @@ class ModelDerivativeLaw(_CommandLimit):
     @functools.cached_property
     def _k(self) -> tuple:
         return self._kernel_args()
+
+    @property
+    def _gain_mat(self) -> np.ndarray:
+        return self._k[10]
 
     def _flags(self, blend: bool) -> tuple:
         key = (blend, self._xI is not None)
@@ -524,36 +614,15 @@ class ModelDerivativeLaw(_CommandLimit):
     # --- one sample ----------------------------------------------------------------------------
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample at time t [s]; states (..., n) with any leading batch axes."""
-        n = self.n
         t = float(t)
-        try:            # (6, ..., n): one array, one kernel argument
-            X = np.array((q, dq, q_m1, dq_m1, q_m2, dq_m2), float)
-        except ValueError:      # states of different (broadcastable) shapes
-            X = np.stack(np.broadcast_arrays(*(np.asarray(x, float) for x in
-                                               (q, dq, q_m1, dq_m1, q_m2, dq_m2))))
+        X = _states(q, dq, q_m1, dq_m1, q_m2, dq_m2)
         self._advance(t, X)
-        gains = self._k[10]
-        if X.ndim == 2 and gains.ndim == 1:         # one run: (n,) arrays and floats
-            out, rho = self._kernel_step(t, X.reshape((6, 1, n)), ())
-            (u_1, u_2, eta_1, eta_2, ue_1, ue_2, Pi_1, Pi_2, r_L, u_L, q_d, dq_d, e_L,
-             de_L) = out[0]
-            rho = rho[0].tolist()
-        else:
-            shape = X.shape[1:-1]
-            if gains.ndim > 1:
-                shape = np.broadcast_shapes(shape, gains.shape[:-1])
-            out, rho = self._kernel_step(t, np.ascontiguousarray(np.broadcast_to(
-                X, (6,) + shape + (n,)).reshape((6, -1, n))), shape)
-            (u_1, u_2, eta_1, eta_2, ue_1, ue_2, Pi_1, Pi_2, r_L, u_L, q_d, dq_d, _, _) = (
-                np.moveaxis(out.reshape(shape + out.shape[1:]), -2, 0))
-            q_d, dq_d = q_d.reshape((-1, n))[0].copy(), dq_d.reshape((-1, n))[0].copy()
-            e_L, de_L = q_d - X[0], dq_d - X[1]
-            rho = [rho[:, k].reshape(shape) for k in range(6)]
+        shape, X3 = _batch(X, self._gain_mat)
+        out, rho = self._kernel_step(t, X3, shape)
+        law_out = _law_output(out, rho, shape, X, self.gamma_2)
         if self._xI is not None and self._xI[2] is None:
-            self._xI = (self._xI[0], t, e_L)
-        return LawOutput(q_d, dq_d, e_L, de_L, r_L, u_L, (eta_1, eta_2), (ue_1, ue_2),
-                         (Pi_1, Pi_2), (u_1, u_2), rho[0], (rho[1], rho[2]), (rho[3], rho[4]),
-                         self.gamma_2, rho[5])
+            self._xI = (self._xI[0], t, law_out.e_L)
+        return law_out
 
     def _advance(self, t: float, X: np.ndarray) -> None:
         """The state the law keeps between samples, at the sample (t, X): the integral of e_L,
@@ -623,13 +692,6 @@ class ModelDerivativeLaw(_CommandLimit):
             self._start_rows = (shape, _rows(np.stack(np.broadcast_arrays(*self._start),
                                                       axis=-2), shape, (4, self.n)))
         return self._start_rows[1]
-
-    def _gain_rows(self, shape: tuple) -> np.ndarray:
-        """The gains as the kernel takes them, (B, 11); made once per batch shape."""
-        g = self._gain_arg.get(shape)
-        if g is None:
-            g = self._gain_arg[shape] = _rows(self._k[10], shape, (11,))
-        return g
 
     def _zeros(self, B: int) -> tuple:
         """Zero arrays (B, 4, n) and (B, n) for inputs the kernel does not use this sample, made

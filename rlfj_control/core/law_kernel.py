@@ -1,4 +1,7 @@
-"""The per-sample arithmetic of :class:`~rlfj_control.core.law.ModelDerivativeLaw`, compiled.
+"""The per-sample arithmetic of the robust laws, compiled: :func:`step` of
+:class:`~rlfj_control.core.law.ModelDerivativeLaw` (derivative modes 'model', 'corrected') and
+:func:`paper_step` of :class:`~rlfj_control.core.law.RobustLaw` (the paper's 'zero'; RobustLaw
+keeps its float path for one joint, which reproduces the paper's runs, see its docstring).
 
 Why compiled: one sample of the 'model' law evaluates u_L (3.15) at 9 points (nested central
 differences along the state velocity, for u_L_dot and u_eta_dot) and u_eta_i at 3, each a few
@@ -21,15 +24,20 @@ compile time (70 s) for no measurable gain, so it is not inlined.
 Same numbers: every expression is the one the numpy law evaluated, in the same order (the
 order matters: the law differentiates its own functions numerically, which magnifies a
 change of 1e-16 to 1e-5 N m in u_m). Sums over joints are numpy's pairwise summation
-(:func:`_pairwise`, numpy's ``add.reduce``, checked against it for 1 to 1000 terms), so a single
-link gives bitwise the numbers of the numpy implementation this replaced. The 2-link arm's
+(:func:`_pairwise`, numpy's ``add.reduce``, checked against it for 1 to 1000 terms), so a
+single link gives bitwise the numbers of the numpy implementation this replaced. The 2-link arm's
 M(q)^-1 is a 2 x 2 solve (:func:`_forward`), not LAPACK's: equal to rounding.
 
-Caching: the entry points (:func:`step`, :func:`acc_hat`, :func:`reference`,
-:func:`plan_segments`) are cached on
-disk with the helpers they call compiled into them; the helpers are not cached themselves
-(numba 0.68 crashed loading from its cache a helper first compiled as a callee and then
-called from Python), so a Python call of one (``soft_limit``, ``cutoff``) compiles it anew.
+Caching: the entry points (:func:`step`, :func:`paper_step`, :func:`acc_hat`,
+:func:`reference`, :func:`plan_segments`) are cached on disk with the helpers they call
+compiled into them; the helpers are not cached themselves (numba 0.68 crashed loading from
+its cache a helper first compiled as a callee and then called from Python), so a Python call
+of one (``soft_limit``, ``cutoff``) compiles it anew.
+
+The paper's law (:func:`paper_step`): its numpy form took 95-107 us a sample for n = 7 (26
+norms, each a BLAS dot); compiled, about 21 us. Its sums of squares are numpy's pairwise sums,
+not BLAS's ddot: for n > 1 one run's numbers moved in the last bit (1e-15 relative); batches of
+one joint (the tuner's) are bitwise as before.
 
 Layout: a batch of B runs (flattened batch axes; one run is B = 1) of n joints; per-actuator
 arrays (2, n); the gains per run. The link model is (kind, convention, params):
@@ -638,15 +646,117 @@ def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gain
             out[b, E_L, j], out[b, DE_L, j] = qd - q[b, j], dqd - dq[b, j]     # (3.1)
 
 
+# --- the paper's law, derivative_mode 'zero' (RobustLaw) ----------------------------------------
+# c of paper_step: sigma, sqrt(sigma), m_U, m_L, ||T_L|| bound, ||T_m|| bound, k_bar_TL and
+# max_j J_Ui / Gamma_i of actuators 1, 2 (bounds.ModelBounds); gravity bound g_U |f(q)| with
+# f the link's convention, or g_U itself (CONST_G, arms)
+PS, PROOT, PMU, PML, PTL, PTM, PKTL, PJG = range(8)
+N_PAPER_CONSTS = PJG + 2
+CONST_G = 2
+
+
+@njit(inline='always')
+def _pnorm(y, smooth, m, c, tmp):
+    """||y|| (3.17); with smooth norms ||y||_s (m False) or ||y||_m (m True) (3.45)."""
+    ss = _sumsq(y, tmp)
+    if not smooth:
+        return ss ** 0.5
+    return (ss + c[PS]) ** 0.5 - c[PROOT] if m else (ss + c[PS]) ** 0.5
+
+
+@njit(inline='always')
+def _pnorm_prod(a, b, smooth, m, c, tmp):
+    """||a b|| of the elementwise product, as :func:`_pnorm` (tmp scratch)."""
+    for j in range(a.size):
+        tmp[j] = a[j] * b[j]
+    return _pnorm(tmp[:a.size], smooth, m, c, tmp)
+
+
+@njit(inline='always')
+def _paper_rho(level, i, smooth, m, c, act, w):
+    """rho_L (level 0), rho_eta_i (1), rho_pi_i (2) of bounds.rho_L, rho_eta, rho_pi with the
+    norm of (smooth, m), from the rows of w: g_bound, acc_ref, r_L, z_1, z_2, dq_mi, eta_i."""
+    g_bound, acc_ref, r, z, dq_m, eta, tmp = w[0], w[1], w[2], w[3:5], w[5], w[6], w[7]
+    if level == 0:                                               # (3.18)
+        return c[PMU] * _pnorm(acc_ref, smooth, m, c, tmp) + _pnorm(g_bound, smooth, m, c,
+                                                                    tmp) + c[PTL]
+    if level == 1:
+        return _pnorm_prod(act[1, i], r, smooth, m, c, tmp)
+    acc_bound = (_pnorm_prod(act[1, 0], z[0], smooth, m, c, tmp)
+                 + _pnorm_prod(act[1, 1], z[1], smooth, m, c, tmp)
+                 + _pnorm(g_bound, smooth, m, c, tmp) + c[PTL]) / c[PML]   # (3.43)
+    return (_pnorm_prod(act[2, i], dq_m, smooth, m, c, tmp)
+            + _pnorm_prod(act[3, i], z[i], smooth, m, c, tmp) + c[PTM]
+            + _pnorm(eta, smooth, m, c, tmp) + c[PJG + i] * acc_bound)
+
+
+@njit(inline='always')
+def _paper_gain(y, eps, level, i, smooth, c, act, w):
+    """(rho_s^2 / (rho_m ||y||_m + eps), rho_s): the factor of y in the robust term of (3.17)
+    / (3.44), RobustLaw._term; Euclidean norms: rho_s = rho_m = rho, ||y||_m = ||y||."""
+    rho_s = _paper_rho(level, i, smooth, False, c, act, w)
+    rho_m = _paper_rho(level, i, smooth, True, c, act, w) if smooth else rho_s
+    return rho_s * rho_s / (rho_m * _pnorm(y, smooth, smooth, c, w[7]) + eps), rho_s
+
+
+@njit(cache=True)
+def paper_step(t, X, conv, smooth, c, traj, act, g_U, gains, out, out_rho):
+    """One sample of RobustLaw (the paper's (3.1)-(3.17), u_L_dot = u_eta_dot = 0) for B runs:
+    X (6, B, n) = q, dq, q_m1, dq_m1, q_m2, dq_m2; act (4, 2, n): 1 / Gamma_i, K_bar_Ui, B_Ui,
+    Gamma_i K_bar_Ui; gains (B, 11) as step()'s. Writes out (B, N_OUT, n) (rows U_M..DE_L of
+    step(), u_m not clipped) and out_rho (B, 6) as step()."""
+    B, n = X.shape[1], X.shape[2]
+    w = np.empty((8, n))                    # g_bound, acc_ref, r_L, z_1, z_2, dq_mi, eta_i, tmp
+    dz = np.empty((2, n))
+    flat = np.empty(2 * n)
+    for b in range(B):
+        q, dq, o, g = X[0, b], X[1, b], out[b], gains[b]
+        alpha = g[0]
+        for j in range(n):
+            wt = traj[1, j] * t
+            s = math.sin(wt)
+            q_d, dq_d, ddq_d = traj[0, j] * s + traj[2, j], traj[3, j] * math.cos(wt), traj[4, j] * s
+            o[Q_D, j], o[DQ_D, j] = q_d, dq_d
+            e, de = q_d - q[j], dq_d - dq[j]                                    # (3.1)
+            o[E_L, j], o[DE_L, j] = e, de
+            w[2, j] = alpha * e + de                                            # (3.2)
+            o[R_L, j] = w[2, j]
+            w[1, j] = ddq_d + alpha * de
+            for i in range(2):                                                  # (3.5)
+                w[3 + i, j] = X[2 + 2 * i, b, j] - q[j] * act[0, i, j]
+                dz[i, j] = X[3 + 2 * i, b, j] - dq[j] * act[0, i, j]
+            w[0, j] = g_U[j] if conv == CONST_G else g_U[j] * abs(_f(conv, q[j]))
+        gain, rho_L = _paper_gain(w[2], g[2], 0, 0, smooth, c, act, w)
+        for j in range(n):                                                      # (3.15)
+            o[U_L, j] = (g[1] * w[2, j] + 2.0 * (w[2, j] * gain)) / c[PKTL]
+        for i in range(2):
+            for j in range(n):
+                w[5, j] = X[3 + 2 * i, b, j]
+                w[6, j] = 0.5 * o[U_L, j] - w[3 + i, j]                        # (3.7)
+                o[ETA + i, j] = w[6, j]
+            gain, rho_e = _paper_gain(w[6], g[7 + i], 1, i, smooth, c, act, w)
+            for j in range(n):
+                o[U_ETA + i, j] = g[3 + i] * w[6, j] + w[6, j] * gain           # (3.15)
+                o[PI + i, j] = o[U_ETA + i, j] - dz[i, j]                       # (3.11)
+            gain, rho_p = _paper_gain(o[PI + i], g[9 + i], 2, i, smooth, c, act, w)
+            for j in range(n):
+                o[U_M + i, j] = g[5 + i] * o[PI + i, j] + o[PI + i, j] * gain  # (3.15)
+            out_rho[b, 1 + i], out_rho[b, 3 + i] = rho_e, rho_p
+        out_rho[b, 0] = rho_L
+        x2 = _sumsq(o[R_L], flat)
+        x2 = x2 + (_sumsq(o[ETA], flat) + _sumsq(o[ETA + 1], flat))
+        out_rho[b, 5] = (x2 + (_sumsq(o[PI], flat) + _sumsq(o[PI + 1], flat))) ** 0.5
+
+
 _WARM = []
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) every entry point with the argument types the law
-    passes: about 20 s the first time on the 2-core machine of the README, 0.4 s to load once
-    cached. scripts/setup.sh runs it after the build, and every ModelDerivativeLaw at
-    construction (once per process), so that no sample of a running loop waits for the
-    compiler."""
+    """Compile (or load from numba's cache) every entry point with the argument types the laws
+    pass: about 20 s the first time on the 2-core machine of the README, 0.4 s to load once
+    cached. scripts/setup.sh runs it after the build, and every compiled law (RobustLaw,
+    ModelDerivativeLaw) at construction (once per process), so that no sample of a running
+    loop waits for the compiler."""
     if _WARM:
         return
     _WARM.append(True)
@@ -666,3 +776,6 @@ def warm_up() -> None:
     reference(np.zeros(1), np.ones((5, n)), True, 0.0, 1.0, np.zeros((4, n)), False,
               np.zeros(3), np.zeros((3, 4)))
     plan_segments(np.zeros(3), np.zeros((3, 4)), np.zeros(1))
+    c = np.ones(N_PAPER_CONSTS)
+    paper_step(0.0, np.ones((6, 1, n)), SIN, True, c, np.ones((5, n)), np.ones((4, 2, n)),
+               np.ones(n), np.ones((1, 11)), np.empty((1, N_OUT, n)), np.empty((1, 6)))
