@@ -192,3 +192,22 @@ def test_single_link_inertia_extremes_are_the_box_grid_values(n):
                                 links.length * RNG.uniform(1 - u_l, 1 + u_l, n))
         e = np.linalg.eigvalsh(arm.inertia(None))
         assert m_L <= e.min() and e.max() <= m_U
+
+
+def test_one_joint_floats_clip_each_actuator_as_numpy_does(tmp_path):
+    """command_limit_Nm on the float path: each u_mi is the unlimited law's, clipped to its own
+    [-L_i, L_i] as np.clip would, and a nan command stays nan."""
+    free = RobustLaw.from_params(controller(tmp_path, 'paper.yaml', 1))
+    limited = RobustLaw.from_params(controller(tmp_path, 'paper.yaml', 1))
+    limited.command_limit = np.array([3.0, 0.5])
+    clipped = [0, 0]
+    for k in range(60):
+        t = RNG.uniform(0.0, 10.0)
+        state = [RNG.normal(size=1) * (1e-3, 1.0, 30.0)[k % 3] for _ in range(6)]
+        a, b = free.step(t, *state), limited.step(t, *state)
+        for i, lim in enumerate((3.0, 0.5)):
+            assert np.array_equal(b.u_m[i], np.clip(a.u_m[i], -lim, lim))
+            clipped[i] += int(abs(a.u_m[i][0]) > lim)
+    assert min(clipped) > 0
+    nan = limited.step(0.5, np.array([np.nan]), *[np.array([0.1])] * 5)
+    assert np.isnan(nan.u_m[0][0]) and np.isnan(nan.u_m[1][0])

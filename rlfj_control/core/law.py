@@ -58,40 +58,25 @@ def gains_from_params(p: Mapping) -> Gains:
                  eps_pi=tuple(p['eps_pi']))
 
 
-def _per_joint(x):
-    """A gain of batch shape G as G + (1,), so that it scales vectors (..., n); a float as is."""
-    return x if isinstance(x, float) else np.asarray(x, float)[..., None]
-
-
 def _scalar(x):
     """A gain or epsilon as a float when it is one number (faster arithmetic), else an array."""
     return float(x) if np.ndim(x) == 0 else np.asarray(x, float)
 
 
-def _sumsq(y):
-    """y^T y over the last axis: a float for one vector (or one joint's float), an array (...)
-    for a batch."""
-    if type(y) is float:
-        return y * y
-    return float(y.dot(y)) if y.ndim == 1 else np.einsum('...i,...i->...', y, y)
-
-
 def _norms(smooth: bool, sigma: float):
-    """(||.||_s, ||.||_m) over the last axis: the smooth norms (3.45), or Euclidean twice.
-
-    ``** 0.5`` is sqrt for floats and arrays alike (both correctly rounded).
-    """
+    """(||.||_s, ||.||_m) of one joint's float (RobustLaw's float path): the smooth norms
+    (3.45), or |.| as (y^2) ** 0.5 twice (the rounding of the n-vector norm for n = 1)."""
     if not smooth:
         def euclid(y):
-            return _sumsq(y) ** 0.5
+            return (y * y) ** 0.5
         return euclid, euclid
     root = math.sqrt(sigma)
 
     def norm_s(y):
-        return (_sumsq(y) + sigma) ** 0.5                 # ||y||_s >= ||y|| (3.46)
+        return (y * y + sigma) ** 0.5                     # ||y||_s >= ||y|| (3.46)
 
     def norm_m(y):
-        return (_sumsq(y) + sigma) ** 0.5 - root          # ||y||_m <= ||y|| (3.46)
+        return (y * y + sigma) ** 0.5 - root              # ||y||_m <= ||y|| (3.46)
     return norm_s, norm_m
 
 
@@ -238,9 +223,10 @@ def _robust_term(y: np.ndarray, rho_s: float, rho_m: float, ny_m: float, eps: fl
     """y rho_s^2 / (rho_m ||y||_m + eps): the form of v_L, v_eta_i, v_pi_i (3.17), (3.44).
 
     With Euclidean norms rho_s = rho_m = rho and ||y||_m = ||y||, which is (3.17) itself.
-    y (..., n); rho_s, rho_m, ny_m, eps scalars or arrays (...).
+    y a float or a vector (n,); rho_s, rho_m, ny_m, eps floats (RobustLaw's float path; the
+    kernels compute the same, law_kernel._paper_gain, _robust_gain).
     """
-    return y * _per_joint(rho_s * rho_s / (rho_m * ny_m + eps))
+    return y * (rho_s * rho_s / (rho_m * ny_m + eps))
 
 
 class RobustLaw(_CommandLimit, _GainRows):
@@ -317,9 +303,8 @@ class RobustLaw(_CommandLimit, _GainRows):
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample of the law at time t [s] from measured link and rotor states (..., n)."""
         if self._floats and np.shape(q) == (1,):          # one joint, one sample: floats
-            return self._limited(self._step_floats(float(t), float(q[0]), float(dq[0]),
-                                                   float(q_m1[0]), float(dq_m1[0]),
-                                                   float(q_m2[0]), float(dq_m2[0])))
+            return self._step_floats(float(t), float(q[0]), float(dq[0]), float(q_m1[0]),
+                                     float(dq_m1[0]), float(q_m2[0]), float(dq_m2[0]))
         X = _states(q, dq, q_m1, dq_m1, q_m2, dq_m2)
         shape, X3 = _batch(X, self._gain_mat)
         out = np.empty((X3.shape[1], kernel.N_OUT, X3.shape[2]))
@@ -329,7 +314,8 @@ class RobustLaw(_CommandLimit, _GainRows):
         return self._limited(_law_output(out, rho, shape, X, self._gamma_2))
 
     def _step_floats(self, t, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
-        """:meth:`step` of one joint on Python floats."""
+        """:meth:`step` of one joint on Python floats (the command clip of _CommandLimit on
+        floats: min / max keep a nan as np.minimum / np.maximum do)."""
         b = self._b
         q_d, dq_d, ddq_d, _ = self._trajectory_floats(t)
         e_L = q_d - q                                                     # (3.1)
@@ -357,8 +343,11 @@ class RobustLaw(_CommandLimit, _GainRows):
             eta.append(eta_i), u_eta.append(u_eta_i), Pi.append(Pi_i), u_m.append(u_m_i)
             rho_eta.append(rho_e), rho_pi.append(rho_p)
 
-        x_norm = (_sumsq(r_L) + (_sumsq(eta[0]) + _sumsq(eta[1]))
-                  + (_sumsq(Pi[0]) + _sumsq(Pi[1]))) ** 0.5
+        if self.command_limit is not None:
+            u_m = [min(max(u, -L), L) if L > 0.0 else u
+                   for u, L in zip(u_m, self.command_limit.tolist())]
+        x_norm = (r_L * r_L + (eta[0] * eta[0] + eta[1] * eta[1])
+                  + (Pi[0] * Pi[0] + Pi[1] * Pi[1])) ** 0.5
         vectors = tuple(np.array((q_d, dq_d, e_L, de_L, r_L, u_L, *eta, *u_eta, *Pi,
                                   *u_m)).reshape(14, 1))            # arrays (1,), as for any n
         return LawOutput(*vectors[:6], vectors[6:8], vectors[8:10], vectors[10:12],
