@@ -146,9 +146,9 @@ assert get_package_prefix(\"rlfj_control\") == \"$1/install/rlfj_control\", get_
 assert get_package_prefix(\"rlfj_msgs\") == \"$1/install/rlfj_msgs\", get_package_prefix(\"rlfj_msgs\")
 "' _ "$REPO" || die "the build does not import (see above)"
 
-# Compile the law's kernel into numba's cache next to the installed package (about 20 s the
+# Compile the laws' kernels into numba's cache next to the installed package (about 30 s the
 # first time; a loop's first sample must not wait for the compiler).
-say "compiling the law kernel (numba cache; about 20 s when it is not cached yet)"
+say "compiling the law kernels (numba cache; about 30 s when it is not cached yet)"
 env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u VIRTUAL_ENV bash -c '
   set -euo pipefail
   source "$1/scripts/env.sh"

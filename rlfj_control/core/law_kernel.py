@@ -35,7 +35,8 @@ its cache a helper first compiled as a callee and then called from Python), so a
 of one (``soft_limit``, ``cutoff``) compiles it anew.
 
 The paper's law (:func:`paper_step`): its numpy form took 95-107 us a sample for n = 7 (26
-norms, each a BLAS dot); compiled, about 21 us. Its sums of squares are numpy's pairwise sums,
+norms, each a BLAS dot); compiled, about 21 us. Its helpers are not inlined: inlining them
+took its compile time from 8 to 27 s for no measurable gain. Its sums of squares are numpy's pairwise sums,
 not BLAS's ddot: for n > 1 one run's numbers moved in the last bit (1e-15 relative); batches of
 one joint (the tuner's) are bitwise as before.
 
@@ -655,7 +656,7 @@ N_PAPER_CONSTS = PJG + 2
 CONST_G = 2
 
 
-@njit(inline='always')
+@njit
 def _pnorm(y, smooth, m, c, tmp):
     """||y|| (3.17); with smooth norms ||y||_s (m False) or ||y||_m (m True) (3.45)."""
     ss = _sumsq(y, tmp)
@@ -664,7 +665,7 @@ def _pnorm(y, smooth, m, c, tmp):
     return (ss + c[PS]) ** 0.5 - c[PROOT] if m else (ss + c[PS]) ** 0.5
 
 
-@njit(inline='always')
+@njit
 def _pnorm_prod(a, b, smooth, m, c, tmp):
     """||a b|| of the elementwise product, as :func:`_pnorm` (tmp scratch)."""
     for j in range(a.size):
@@ -672,7 +673,7 @@ def _pnorm_prod(a, b, smooth, m, c, tmp):
     return _pnorm(tmp[:a.size], smooth, m, c, tmp)
 
 
-@njit(inline='always')
+@njit
 def _paper_rho(level, i, smooth, m, c, act, w):
     """rho_L (level 0), rho_eta_i (1), rho_pi_i (2) of bounds.rho_L, rho_eta, rho_pi with the
     norm of (smooth, m), from the rows of w: g_bound, acc_ref, r_L, z_1, z_2, dq_mi, eta_i."""
@@ -690,7 +691,7 @@ def _paper_rho(level, i, smooth, m, c, act, w):
             + _pnorm(eta, smooth, m, c, tmp) + c[PJG + i] * acc_bound)
 
 
-@njit(inline='always')
+@njit
 def _paper_gain(y, eps, level, i, smooth, c, act, w):
     """(rho_s^2 / (rho_m ||y||_m + eps), rho_s): the factor of y in the robust term of (3.17)
     / (3.44), RobustLaw._term; Euclidean norms: rho_s = rho_m = rho, ||y||_m = ||y||."""
@@ -753,7 +754,7 @@ _WARM = []
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) every entry point with the argument types the laws
-    pass: about 20 s the first time on the 2-core machine of the README, 0.4 s to load once
+    pass: about 30 s the first time on the 2-core machine of the README, 0.4 s to load once
     cached. scripts/setup.sh runs it after the build, and every compiled law (RobustLaw,
     ModelDerivativeLaw) at construction (once per process), so that no sample of a running
     loop waits for the compiler."""
