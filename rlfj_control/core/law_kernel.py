@@ -342,14 +342,25 @@ def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp):
     return math.sqrt(_sumsq(tmp, tmp) + sigma)
 
 
+@njit(inline='always')
+def _acc_at(kind, conv, lp, Kbar, q, dq, z, residual, tau, out):
+    """ddq_hat = M^-1 (K_bar_1 z_1 + K_bar_2 z_2 - V_m dq - G) (3.42) + residual at one point,
+    z (2, n), written to out (n); tau (n) scratch."""
+    for j in range(q.size):
+        tau[j] = Kbar[0, j] * z[0, j] + Kbar[1, j] * z[1, j]
+    _forward(kind, conv, lp, q, dq, tau, out)
+    for j in range(q.size):
+        out[j] = out[j] + residual[j]
+
+
 @njit(cache=True)
 def acc_hat(kind, conv, lp, Kbar, q, dq, z, residual):
     """Nominal link acceleration (3.42) at windups z (B, 2, n), plus ``residual`` (B, n) (the
     measured one of derivative_mode 'corrected', else zeros); q, dq (B, n)."""
     out = np.empty_like(q)
+    tau = np.empty(q.shape[1])
     for b in range(q.shape[0]):
-        tau = Kbar[0] * z[b, 0] + Kbar[1] * z[b, 1]
-        out[b] = _forward(kind, conv, lp, q[b], dq[b], tau, out[b]) + residual[b]
+        _acc_at(kind, conv, lp, Kbar, q[b], dq[b], z[b], residual[b], tau, out[b])
     return out
 
 
@@ -518,11 +529,7 @@ def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act
     z, tau, ddq_hat, DQ, Qs, duL, r, r_k, tmp = (we[0:2], we[2], we[3], we[4], we[5], we[6],
                                                  we[7], we[8], we[9])
     _windups(qm, q, inv_g, z)                                                 # (3.5)
-    for j in range(n):
-        tau[j] = Kbar[0, j] * z[0, j] + Kbar[1, j] * z[1, j]
-    _forward(kind, conv, lp, q, dq, tau, ddq_hat)
-    for j in range(n):
-        ddq_hat[j] = ddq_hat[j] + residual[j]
+    _acc_at(kind, conv, lp, Kbar, q, dq, z, residual, tau, ddq_hat)
     m = uL_all.shape[0]
     rho_L = 0.0
     for k in range(m):
@@ -583,11 +590,7 @@ def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gain
         qmb[0], qmb[1], dqmb[0], dqmb[1] = q_m1[b], q_m2[b], dq_m1[b], dq_m2[b]
         _windups(qmb, qb, inv_g, z)
         _windups(dqmb, dqb, inv_g, dz)
-        for j in range(n):
-            tau[j] = Kbar[0, j] * z[0, j] + Kbar[1, j] * z[1, j]
-        _forward(kind, conv, lp, qb, dqb, tau, ddq_hat)
-        for j in range(n):
-            ddq_hat[j] = ddq_hat[j] + residual[b, j]
+        _acc_at(kind, conv, lp, Kbar, qb, dqb, z, residual[b], tau, ddq_hat)
         a_err = 0.0
         for k in range(m):
             s = _stencil(k, h, d, dqb, ddq_hat, DQ)
