@@ -9,7 +9,7 @@ import rclpy
 from rclpy.parameter import Parameter
 
 from rlfj_control.core.config import node_params
-from rlfj_control.core.law import RobustLaw
+from rlfj_control.core.law import RobustLaw, make_law
 from rlfj_control.nodes import wire
 from rlfj_control.nodes.controller import LAW_COST_SAMPLES, ControllerNode
 from rlfj_control.nodes.fault_injector import (FaultInjectorNode, parse_schedule_entry,
@@ -97,6 +97,42 @@ def test_controller_parameter_change_is_validated_and_applied_between_samples(co
     controller.on_links(links(1_000_000))
     controller.on_motors(motors(1_000_000))
     assert controller.law.gains.k_L == 20.0
+
+
+@pytest.fixture
+def tuned_controller():
+    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'tuned.yaml')])
+    node = ControllerNode()
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_controller_parameter_change_continues_the_run(tuned_controller):
+    """tuned.yaml ('model' derivatives, a start-up reference planned at the first sample): after
+    a gain change the command is the core law's with the new gains continuing the old law's
+    run (make_law(..., previous=)), not a new start-up from that sample."""
+    node = tuned_controller
+    p = node_params(CONFIG / 'tuned.yaml', 'controller')
+    core = make_law(p)
+
+    def sample(k, law=None):
+        ns, q, dq = k * 1_000_000, 1.5708 + 1e-3 * k, 1.0 - 1e-2 * k
+        node.on_links(links(ns, q=q, dq=dq))
+        node.on_motors(motors(ns, qm=(q + 0.01 * k, q + 0.012 * k), dqm=(dq + 0.1, dq + 0.12)))
+        states = [np.array([x]) for x in (q, dq, q + 0.01 * k, dq + 0.1, q + 0.012 * k,
+                                          dq + 0.12)]
+        return [law.step(ns / 1e9, *states).u_m[0].tolist() for law in (law or (core,))]
+
+    sample(0)
+    sample(1)
+    assert node.set_parameters([Parameter('k_L', value=100.0)])[0].successful
+    continued = make_law({**p, 'k_L': 100.0}, previous=core)
+    fresh = make_law({**p, 'k_L': 100.0})
+    u_continued, u_fresh = sample(2, (continued, fresh))
+    assert node.law.gains.k_L == 100.0 and node.law._t0 == 0.0     # the run of t = 0 goes on
+    assert node._last[1].u_m1.tolist() == u_continued
+    assert abs(u_continued[0] - u_fresh[0]) > 1e-3                  # a new start-up differs
 
 
 def test_schedule_entries():

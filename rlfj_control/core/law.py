@@ -410,8 +410,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
       eta_i and
       Pi_i start at (nearly) zero, and e_s and its first four derivatives reach zero at
       t0 + T, after which q_d' = q_d (5.2) exactly. The link sags while the windup builds up
-      over T; the torque stays within the limit. A rebuild of the law (a parameter change)
-      starts a new blend from the state of that moment: a bumpless transfer.
+      over T; the torque stays within the limit. A new law built on a running loop starts a
+      new blend from the state of that moment; a run-time parameter change instead continues
+      the run (:meth:`continue_from`).
       ``startup_shape='snap'`` replaces the a0 part of p psi by a0 T^2 E(tau / T), the plan
       of :mod:`.startup` whose snap profile an LP chose over the uncertainty box (the fewest
       plants whose rotor torque along the plan exceeds the limit, docs/design.md section 4).
@@ -519,6 +520,38 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                    p['robust_slope_max'])
 
     # --- the compiled kernel's constant arguments (law_kernel), made once ---------------------
+    #: The run a law carries from sample to sample: the start-up reference (its start time and
+    #: initial errors), whether 'corrected' mode has planned it, the previous sample (measured
+    #: acceleration) and the integral of e_L. Everything else is recomputed each sample.
+    RUNNING_STATE = ('_t0', '_start', '_replanned', '_prev', '_xI')
+    continues_run = False   # set by continue_from
+
+    def continue_from(self, previous) -> bool:
+        """Continue the run of ``previous``, the law before a run-time parameter change, instead
+        of starting a new one at the next sample: the same start-up reference q_d' (the blend
+        keeps its start time t0 and initial errors, and a blend that has ended stays ended),
+        the same integral int e_L dt and the same previous sample of the measured acceleration.
+        Only the gains, bounds and model change, so the commands move by what the new
+        parameters change in the feedback at the present errors, not by a new start-up.
+
+        Why: a new law on a running loop plans a start-up from the state of that moment. At
+        steady tracking that re-plan is not bumpless: with tuned.yaml (nominal plant, t = 2 s),
+        re-building the law with the same parameters moved u_m from 1.6 to 31.6 N m within
+        4 ms and |e_L| from 6e-5 to 5.2e-3 rad (test_law_continuation.py), and reset the
+        integral that carries a failed actuator's share.
+
+        Done only when ``previous`` is a ModelDerivativeLaw of the same joint count and
+        derivative mode ('model' keeps no measured acceleration; 'corrected' plans at its
+        second sample); otherwise nothing is taken over and the next sample starts a new
+        blend. Returns whether the run continues."""
+        if (type(previous) is not type(self) or previous.n != self.n
+                or previous.corrected != self.corrected):
+            return False
+        for name in self.RUNNING_STATE:
+            setattr(self, name, getattr(previous, name))
+        self.continues_run = True
+        return True
+
     def _kernel_args(self) -> tuple:
         links, n = self.links, self.n
         if type(links).__name__ == 'SingleLink':
@@ -756,13 +789,16 @@ class BaselineLaw(_CommandLimit):
             nan, nan))
 
 
-def make_law(p: Mapping, gains: Gains | None = None):
+def make_law(p: Mapping, gains: Gains | None = None, previous=None):
     """The law object the parameters select: 'law' x 'derivative_mode' (params.CONTROLLER_PARAMS).
 
     'robust' + 'zero': :class:`RobustLaw` (the paper's Section V shortcut, unchanged);
-    'robust' + 'model': :class:`ModelDerivativeLaw`; 'pd_gravity': :class:`BaselineLaw`.
-    ``gains`` (a batch, say) replaces the gains and epsilons of ``p`` (robust law only);
-    'command_limit_Nm' clips the commands (:class:`_CommandLimit`).
+    'robust' + 'model' or 'corrected': :class:`ModelDerivativeLaw`; 'pd_gravity':
+    :class:`BaselineLaw`. ``gains`` (a batch, say) replaces the gains and epsilons of ``p``
+    (robust law only); 'command_limit_Nm' clips the commands (:class:`_CommandLimit`).
+    ``previous``: the law this one replaces on a running loop (a run-time parameter change);
+    a ModelDerivativeLaw continues its run (:meth:`ModelDerivativeLaw.continue_from`). The
+    other laws keep nothing between samples.
     """
     if p['law'] == 'pd_gravity':
         if gains is not None:
@@ -770,6 +806,8 @@ def make_law(p: Mapping, gains: Gains | None = None):
         law = BaselineLaw.from_params(p)
     elif p['derivative_mode'] in ('model', 'corrected'):
         law = ModelDerivativeLaw.from_params(p, gains)
+        if previous is not None:
+            law.continue_from(previous)
     else:
         law = RobustLaw.from_params(p, gains)
     limit = np.asarray(p['command_limit_Nm'], float)

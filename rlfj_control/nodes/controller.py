@@ -6,6 +6,11 @@ samples with the same stamp have arrived, runs one step of the law and publishes
 /controller_state (e_L, r_L, eta_i, Pi_i, u_L, the rho's, ||x||). Parameters: README,
 "Parameters"; a valid run-time change takes effect at the next sample, never inside one.
 
+A run-time change of the parameters continues the law's run (its start-up reference, the
+integral of e_L and the measured acceleration carry over, ModelDerivativeLaw.continue_from),
+so changing a gain does not start the loop anew; a change of law, derivative mode or joints
+starts a new start-up from that sample, as does a new time base.
+
 Supervision (logic in rlfj_control.core.supervision): a state message with a non-finite value,
 an array of the wrong length, unknown names, or a stamp that is stale (older than the last
 answered sample) or goes backwards on its topic is rejected, counted per reason and logged
@@ -31,7 +36,7 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
-from rlfj_control.core.law import LawOutput, make_law
+from rlfj_control.core.law import LawOutput, ModelDerivativeLaw, make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS
 from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_control.core.supervision import (REASONS, LatencyHistogram, Rejections, StampGate,
@@ -90,11 +95,13 @@ class ControllerNode(Node):
             f"law {p['law']} ({p['derivative_mode']} derivatives), joints {self.joints}, "
             f"k_L {p['k_L']}, k_eta {p['k_eta']}, k_pi {p['k_pi']}, alpha {p['alpha_per_s']} 1/s")
 
-    def configure(self, p: dict[str, Any]) -> None:
+    def configure(self, p: dict[str, Any], previous=None) -> None:
+        """Take the parameters ``p`` into use; ``previous``: the law of a running loop whose
+        run the new law continues (a run-time change, :func:`make_law`)."""
         self.params = p
         self.joints = list(p['joints'])
         self.motors = wire.motor_names(self.joints)
-        self.law = make_law(p)
+        self.law = make_law(p, previous=previous)
         self.law_time = LatencyHistogram(bin_s=1e-6, max_s=0.01)   # one step of this law [s]
         if self.watchdog is None:
             self.watchdog = Watchdog(p['watchdog_s'])
@@ -192,17 +199,20 @@ class ControllerNode(Node):
             self.pub_cmd.publish(self._last[1])
             self.pub_state.publish(self._last[2])
             return
-        if self._new_params is not None:
-            self.configure(self._new_params)
-            self._new_params = None
-            self._rebase = False
-            self.get_logger().info('new parameters in effect')
         if self._rebase:                  # a new time base: the law starts afresh
             self.configure(self.params)
             self._rebase = False
             self.new_time_bases += 1
             self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
                                    'after the watchdog tripped (a restarted plant?)')
+        if self._new_params is not None:       # the run continues (start-up, integral)
+            self.configure(self._new_params, previous=self.law)
+            self._new_params = None
+            restart = (isinstance(self.law, ModelDerivativeLaw) and not self.law.continues_run
+                       and self.samples > 0)
+            self.get_logger().info('new parameters in effect' + (
+                ': a new start-up from this sample (the law, derivative mode or joints changed)'
+                if restart else ''))
         q, dq = links
         started = time.perf_counter()
         out = self.law.step(from_ns(ns), q, dq, *motors)

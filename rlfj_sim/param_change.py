@@ -1,0 +1,107 @@
+"""What a run-time parameter change does to the closed loop, offline: ``python -m
+rlfj_sim.param_change --params-file config/tuned.yaml --at 2.0 --set alpha_per_s=22``.
+
+The controller node applies a valid change between two samples by building the law of the new
+parameters; that law continues the old one's run (the start-up reference, the integral of e_L,
+the measured acceleration: :meth:`~rlfj_control.core.law.ModelDerivativeLaw.continue_from`).
+This runs the scenario of a params file with the law rebuilt at ``--at`` (the same order of
+events as the lockstep ROS loop, :func:`rlfj_sim.offline.lockstep`) next to the run without the
+change, and prints how far the commands and the error move. ``--fresh`` builds the new law
+without taking over the run (a new start-up from that sample), for comparison.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from rlfj_control.core.config import node_params
+from rlfj_control.core.law import make_law
+from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, check_value
+
+from .offline import lockstep
+from .plant import Plant
+
+_SPECS = {s.name: s for s in CONTROLLER_PARAMS}
+
+
+def run_with_change(pp: Mapping, cp: Mapping, t_change: float, change: Mapping | None = None,
+                    carry: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, object]:
+    """(t (N+1,), commands (N+1, 2) of joint 1, e_L (N+1,) of joint 1, the law at the end) of a
+    run of ``pp['duration_s']`` whose law is rebuilt at the first sample at or after
+    ``t_change`` with ``cp`` updated by ``change`` (None: never rebuilt); ``carry``: the new
+    law continues the old one's run (``make_law(..., previous=)``, as the node does)."""
+    plant = Plant.from_params(pp)
+    laws = [make_law(cp)]
+
+    class Switching:
+        def step(self, t, *states):
+            if change is not None and t >= t_change and len(laws) == 1:
+                laws.append(make_law({**cp, **change}, previous=laws[0] if carry else None))
+            return laws[-1].step(t, *states)
+
+    t, u, e = [], [], []
+
+    def observe(k, plant, out):
+        t.append(plant.t)
+        u.append((out.u_m[0][0], out.u_m[1][0]))
+        e.append(out.e_L[0])
+
+    lockstep(plant, Switching(), int(round(pp['duration_s'] / plant.dt)), observe)
+    return np.array(t), np.array(u), np.array(e), laws[-1]
+
+
+def parse_change(items: Sequence[str]) -> dict:
+    """``name=value`` items (YAML values) as a controller parameter change, each checked
+    against its rule (ParameterError names the parameter and the rule)."""
+    change = {}
+    for item in items:
+        name, sep, text = item.partition('=')
+        if not sep or name not in _SPECS:
+            raise ParameterError(f'--set {item!r}: expected NAME=VALUE with NAME a controller '
+                                 'parameter (README, "Parameters")')
+        change[name] = check_value(_SPECS[name], yaml.safe_load(text))
+    return change
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='param_change', description=__doc__.splitlines()[0])
+    ap.add_argument('--params-file', required=True, help='ROS 2 parameters YAML (config/*.yaml)')
+    ap.add_argument('--at', type=float, default=2.0, help='time of the change [s]')
+    ap.add_argument('--for', dest='after', type=float, default=1.0,
+                    help='simulated time after the change [s]')
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help='a controller parameter to change; none: the law rebuilt with the '
+                         'same parameters')
+    ap.add_argument('--fresh', action='store_true',
+                    help='the new law does not take over the run (a new start-up)')
+    args = ap.parse_args(argv)
+    try:
+        pp = node_params(args.params_file, 'plant')
+        cp = node_params(args.params_file, 'controller')
+        change = parse_change(args.set)
+    except ParameterError as exc:
+        print(f'param_change: {exc}', file=sys.stderr)
+        return 2
+    pp = dict(pp, duration_s=args.at + args.after)
+    t, u0, e0, _ = run_with_change(pp, cp, args.at)
+    _, u, e, _ = run_with_change(pp, cp, args.at, change, carry=not args.fresh)
+    k = int(np.searchsorted(t, args.at - 1e-9))
+    how = 'a new start-up (--fresh)' if args.fresh else 'the run continued'
+    print(f'{args.params_file}: {change or "same parameters"} at t = {t[k]:g} s, {how}; '
+          f'nominal plant, 1/{pp["dt_s"]:g} s samples, {args.after:g} s after the change')
+    print(f'  u_m1 just before: {u0[k - 1, 0]:.4g} N m; max |u_m1| over the next 20 ms: '
+          f'{np.max(np.abs(u[k:k + 20, 0])):.4g} N m')
+    print(f'  max |u_m - u_m without the change| after it: {np.max(np.abs(u[k:] - u0[k:])):.4g} '
+          f'N m')
+    print(f'  max |e_L| after it: {np.max(np.abs(e[k:])):.3g} rad (without the change '
+          f'{np.max(np.abs(e0[k:])):.3g} rad); bitwise the same run: '
+          f'{np.array_equal(u, u0) and np.array_equal(e, e0)}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

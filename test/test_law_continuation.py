@@ -1,0 +1,66 @@
+"""A run-time parameter change continues the run of ModelDerivativeLaw (continue_from): the
+start-up reference, the integral of e_L and the measured acceleration carry over, so the loop
+is not re-started. Offline closed loop at the nominal plant, the change at t = 2 s (past the
+start-up), as the controller node applies it between two samples."""
+import numpy as np
+import pytest
+
+from rlfj_control.core.config import node_params
+from rlfj_control.core.law import ModelDerivativeLaw, make_law
+from rlfj_control.core.params import ParameterError
+from rlfj_sim.param_change import main, parse_change, run_with_change
+
+from conftest import CONFIG
+
+T_CHANGE = 2.0      # [s]
+
+
+def _run(config: str, change: dict | None = None, carry: bool = True) -> tuple:
+    pp = dict(node_params(CONFIG / config, 'plant'), duration_s=2.3)
+    return run_with_change(pp, node_params(CONFIG / config, 'controller'), T_CHANGE, change,
+                           carry)[1:]
+
+
+@pytest.mark.parametrize('config', ['tuned.yaml', 'robust.yaml'])   # 'model', 'corrected'
+def test_a_rebuilt_law_with_the_same_parameters_continues_the_run_exactly(config):
+    u0, e0, _ = _run(config)
+    u, e, law = _run(config, change={})
+    assert len(u) == len(u0)
+    assert np.array_equal(u, u0) and np.array_equal(e, e0)       # bitwise: nothing restarted
+    # without carrying the run over, the new law plans a start-up from the state at T_CHANGE
+    u_fresh, e_fresh, _ = _run(config, change={}, carry=False)
+    k = int(round(T_CHANGE * 1000))
+    assert np.max(np.abs(u_fresh[k:] - u0[k:])) > 1.0
+    assert np.max(np.abs(e_fresh[k:])) > 10 * np.max(np.abs(e0[k:]))
+
+
+def test_a_gain_change_keeps_the_start_up_reference_and_the_integral():
+    """robust.yaml: k_I_L > 0 integrates e_L after its 1.3 s start-up; a change of k_L at 2 s
+    keeps that integral and the ended blend, so tracking stays at its level."""
+    u0, e0, _ = _run('robust.yaml')
+    u, e, law = _run('robust.yaml', change={'k_L': 3.3})
+    k = int(round(T_CHANGE * 1000))
+    assert law.gains.k_L == 3.3 and law._xI is not None and law._t0 < 0.01
+    assert np.max(np.abs(e[k:])) < 1.2 * np.max(np.abs(e0[k:]))
+    assert 0.0 < np.max(np.abs(u[k:] - u0[k:])) < 1.0           # new gains act, no re-start
+
+
+def test_no_continuation_across_derivative_modes():
+    tuned = node_params(CONFIG / 'tuned.yaml', 'controller')
+    old = make_law(tuned)
+    q, dq = np.array([1.6]), np.array([0.9])
+    old.step(0.0, q, dq, q + 0.1, dq, q + 0.1, dq)
+    new = make_law(dict(tuned, derivative_mode='corrected'))
+    assert type(new) is ModelDerivativeLaw and not new.continue_from(old)
+    assert new._t0 is None                   # its first sample will plan a start-up
+    assert make_law(dict(tuned, alpha_per_s=20.0), previous=old)._t0 == 0.0
+
+
+def test_the_command_line_prints_the_figures_and_refuses_a_bad_change(capsys):
+    assert main(['--params-file', str(CONFIG / 'robust.yaml'), '--at', '1.5', '--for', '0.2',
+                 '--set', 'k_L=3.3']) == 0
+    out = capsys.readouterr().out
+    assert "{'k_L': 3.3} at t = 1.5 s, the run continued" in out and 'bitwise the same run: False' in out
+    with pytest.raises(ParameterError, match="'k_L'"):
+        parse_change(['k_L=-1'])
+    assert main(['--params-file', str(CONFIG / 'robust.yaml'), '--set', 'no_such=1']) == 2
