@@ -4,10 +4,12 @@ rlfj_sim.param_change --params-file config/tuned.yaml --at 2.0 --set alpha_per_s
 The controller node applies a valid change between two samples by building the law of the new
 parameters; that law continues the old one's run (the start-up reference, the integral of e_L,
 the measured acceleration: :meth:`~rlfj_control.core.law.ModelDerivativeLaw.continue_from`).
-This runs the scenario of a params file with the law rebuilt at ``--at`` (the same order of
-events as the lockstep ROS loop, :func:`rlfj_sim.offline.lockstep`) next to the run without the
-change, and prints how far the commands and the error move. ``--fresh`` builds the new law
-without taking over the run (a new start-up from that sample), for comparison.
+The step that the new gains make in the commands at that sample fades out over
+``change_fade_s`` (:mod:`rlfj_control.core.transfer`; ``--set change_fade_s=0`` shows the step
+itself). This runs the scenario of a params file with the law rebuilt at ``--at`` (the same
+order of events as the lockstep ROS loop, :func:`rlfj_sim.offline.lockstep`) next to the run
+without the change, and prints how far the commands and the error move. ``--fresh`` builds the
+new law without taking over the run (a new start-up from that sample), for comparison.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ import yaml
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, check_value
+from rlfj_control.core.transfer import CommandFade
 
 from .offline import lockstep
 from .plant import Plant
@@ -32,16 +35,26 @@ def run_with_change(pp: Mapping, cp: Mapping, t_change: float, change: Mapping |
                     carry: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, object]:
     """(t (N+1,), commands (N+1, 2) of joint 1, e_L (N+1,) of joint 1, the law at the end) of a
     run of ``pp['duration_s']`` whose law is rebuilt at the first sample at or after
-    ``t_change`` with ``cp`` updated by ``change`` (None: never rebuilt); ``carry``: the new
-    law continues the old one's run (``make_law(..., previous=)``, as the node does)."""
+    ``t_change`` with ``cp`` updated by ``change`` (None: never rebuilt), as the controller
+    node does it: the new law continues the old one's run (``make_law(..., previous=)``;
+    ``carry`` False: it does not) and the step at the change fades out over the new
+    parameters' ``change_fade_s`` (:class:`~rlfj_control.core.transfer.CommandFade`)."""
     plant = Plant.from_params(pp)
     laws = [make_law(cp)]
+    fades = []
 
     class Switching:
         def step(self, t, *states):
             if change is not None and t >= t_change and len(laws) == 1:
-                laws.append(make_law({**cp, **change}, previous=laws[0] if carry else None))
-            return laws[-1].step(t, *states)
+                new_p = {**cp, **change}
+                laws.append(make_law(new_p, previous=laws[0] if carry else None))
+                if new_p['change_fade_s'] > 0.0:
+                    fades.append(CommandFade(laws[0], new_p['change_fade_s'],
+                                             laws[-1].command_limit))
+            out = laws[-1].step(t, *states)
+            if fades and not fades[0].done:
+                out = fades[0].apply(t, states, out)
+            return out
 
     t, u, e = [], [], []
 

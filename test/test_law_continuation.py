@@ -1,6 +1,6 @@
 """A run-time parameter change continues the run of ModelDerivativeLaw (continue_from): the
 start-up reference, the integral of e_L and the measured acceleration carry over, so the loop
-is not re-started. Offline closed loop at the nominal plant, the change at t = 2 s (past the
+is not re-started; and the step the new gains make fades out (core/transfer.py). Offline closed loop at the nominal plant, the change at t = 2 s (past the
 start-up), as the controller node applies it between two samples."""
 import numpy as np
 import pytest
@@ -8,6 +8,7 @@ import pytest
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import ModelDerivativeLaw, make_law
 from rlfj_control.core.params import ParameterError
+from rlfj_control.core.transfer import CommandFade, fade_weight
 from rlfj_sim.param_change import main, parse_change, run_with_change
 
 from conftest import CONFIG
@@ -64,3 +65,43 @@ def test_the_command_line_prints_the_figures_and_refuses_a_bad_change(capsys):
     with pytest.raises(ParameterError, match="'k_L'"):
         parse_change(['k_L=-1'])
     assert main(['--params-file', str(CONFIG / 'robust.yaml'), '--set', 'no_such=1']) == 2
+
+
+def test_fade_weight_falls_smoothly_from_one_to_zero():
+    s = np.linspace(0.0, 1.0, 1001)
+    w = np.array([fade_weight(x) for x in s])
+    assert fade_weight(-0.5) == w[0] == 1.0 and w[-1] == fade_weight(1.5) == 0.0
+    assert np.all(np.diff(w) <= 0.0)
+    slope = np.diff(w) / np.diff(s)
+    assert abs(slope[0]) < 1e-5 and abs(slope[-1]) < 1e-5 and np.max(np.abs(slope)) < 1.9
+
+
+def test_command_fade_starts_at_the_old_command_and_ends_at_the_new_one():
+    tuned = node_params(CONFIG / 'tuned.yaml', 'controller')
+    states = tuple(np.array([x]) for x in (1.6, 0.9, 1.65, 0.95, 1.66, 0.97))
+    old = make_law(tuned)
+    old.step(0.0, *states)
+    new = make_law(dict(tuned, alpha_per_s=22.0), previous=old)
+    fade = CommandFade(old, 0.1, np.array([50.0, 50.0]))
+    u_old = make_law(tuned, previous=old).step(0.001, *states).u_m     # the old gains, same run
+    at_change = fade.apply(0.001, states, new.step(0.001, *states)).u_m
+    for i in (0, 1):
+        assert at_change[i][0] == pytest.approx(u_old[i][0], abs=1e-12)
+    later = new.step(0.101, *states).u_m
+    assert fade.apply(0.101, states, new.step(0.101, *states)).u_m[0][0] == later[0][0]
+    assert fade.done
+    with pytest.raises(ValueError, match='> 0'):
+        CommandFade(old, 0.0)
+
+
+def test_a_gain_step_is_faded_out():
+    """tuned.yaml, alpha 25 -> 22 at 2 s: the stiff cascade steps u_m by ~22 N m at once; the
+    default change_fade_s (0.1 s) spreads it so that the commands stay within 1 N m of the run
+    without the change, and tracking is as before."""
+    u0, e0, _ = _run('tuned.yaml')
+    u_step, _, _ = _run('tuned.yaml', change={'alpha_per_s': 22.0, 'change_fade_s': 0.0})
+    u, e, _ = _run('tuned.yaml', change={'alpha_per_s': 22.0})
+    k = int(round(T_CHANGE * 1000))
+    assert np.max(np.abs(u_step[k:] - u0[k:])) > 10.0
+    assert np.max(np.abs(u[k:] - u0[k:])) < 1.0
+    assert np.max(np.abs(e[k:])) < 1.2 * np.max(np.abs(e0[k:]))

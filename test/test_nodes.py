@@ -10,6 +10,7 @@ from rclpy.parameter import Parameter
 
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import RobustLaw, make_law
+from rlfj_control.core.transfer import CommandFade
 from rlfj_control.nodes import wire
 from rlfj_control.nodes.controller import LAW_COST_SAMPLES, ControllerNode
 from rlfj_control.nodes.fault_injector import (FaultInjectorNode, parse_schedule_entry,
@@ -108,31 +109,38 @@ def tuned_controller():
     rclpy.try_shutdown()
 
 
-def test_controller_parameter_change_continues_the_run(tuned_controller):
+def test_controller_parameter_change_continues_the_run_and_fades_the_step(tuned_controller):
     """tuned.yaml ('model' derivatives, a start-up reference planned at the first sample): after
     a gain change the command is the core law's with the new gains continuing the old law's
-    run (make_law(..., previous=)), not a new start-up from that sample."""
+    run (make_law(..., previous=)), not a new start-up from that sample, plus the step of the
+    change faded out over change_fade_s (CommandFade): at the change the old law's command."""
     node = tuned_controller
     p = node_params(CONFIG / 'tuned.yaml', 'controller')
-    core = make_law(p)
+    old = make_law(p)
 
-    def sample(k, law=None):
+    def sample(k):
         ns, q, dq = k * 1_000_000, 1.5708 + 1e-3 * k, 1.0 - 1e-2 * k
         node.on_links(links(ns, q=q, dq=dq))
         node.on_motors(motors(ns, qm=(q + 0.01 * k, q + 0.012 * k), dqm=(dq + 0.1, dq + 0.12)))
-        states = [np.array([x]) for x in (q, dq, q + 0.01 * k, dq + 0.1, q + 0.012 * k,
-                                          dq + 0.12)]
-        return [law.step(ns / 1e9, *states).u_m[0].tolist() for law in (law or (core,))]
+        return ns / 1e9, tuple(np.array([x]) for x in (q, dq, q + 0.01 * k, dq + 0.1,
+                                                        q + 0.012 * k, dq + 0.12))
 
-    sample(0)
-    sample(1)
+    for k in (0, 1):
+        t, x = sample(k)
+        old.step(t, *x)
     assert node.set_parameters([Parameter('k_L', value=100.0)])[0].successful
-    continued = make_law({**p, 'k_L': 100.0}, previous=core)
-    fresh = make_law({**p, 'k_L': 100.0})
-    u_continued, u_fresh = sample(2, (continued, fresh))
+    new_p = {**p, 'k_L': 100.0}
+    continued, fresh = make_law(new_p, previous=old), make_law(new_p)
+    fade = CommandFade(old, p['change_fade_s'], continued.command_limit)
+    for k in (2, 3, 40, 150):
+        t, x = sample(k)
+        expected = fade.apply(t, x, continued.step(t, *x)).u_m[0].tolist()
+        assert node._last[1].u_m1.tolist() == expected, k
+        if k == 2:
+            u_fresh = fresh.step(t, *x).u_m[0].tolist()
+            assert abs(expected[0] - u_fresh[0]) > 1e-3              # a new start-up differs
     assert node.law.gains.k_L == 100.0 and node.law._t0 == 0.0     # the run of t = 0 goes on
-    assert node._last[1].u_m1.tolist() == u_continued
-    assert abs(u_continued[0] - u_fresh[0]) > 1e-3                  # a new start-up differs
+    assert fade.done and node.fade is None                          # faded out after 0.1 s
 
 
 def test_schedule_entries():

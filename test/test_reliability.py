@@ -242,9 +242,10 @@ def test_bad_parameters_refused_at_start_up_with_one_line(tmp_path):
         assert name in lines[0] and cases[name][2] in lines[0], (name, lines[0])
 
 
-def lockstep_plant_config(tmp_path, **plant) -> str:
+def lockstep_plant_config(tmp_path, controller: dict | None = None, **plant) -> str:
     data = yaml.safe_load((CONFIG / 'paper.yaml').read_text())
     data['plant']['ros__parameters'].update(plant)
+    data['controller']['ros__parameters'].update(controller or {})
     path = tmp_path / 'plant.yaml'
     path.write_text(yaml.safe_dump(data))
     return str(path)
@@ -262,7 +263,9 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
     # windows of each topic. The test node counts commands, to know when to act.
     bag = tmp_path / 'bag'
     cmds = Collect(node, MotorCommand, wire.MOTOR_COMMANDS)
-    config = lockstep_plant_config(tmp_path, duration_s=0.0, start_subscribers=2)
+    # the switch itself: no fade of the step it makes (change_fade_s; tested in test_nodes.py)
+    config = lockstep_plant_config(tmp_path, {'change_fade_s': 0.0}, duration_s=0.0,
+                                   start_subscribers=2)
     rec = node_process('rlfj_control.nodes.recorder', ['--ros-args', '-p', f'bag_path:={bag}'])
     rec.wait_for_line('recording')
     ctl = node_process(CONTROLLER, ['--ros-args', '--params-file', config])

@@ -313,6 +313,10 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Largest |u_m1|, |u_m2| the controller commands (the actuators\' rating); larger '
               'commands are clipped, also for an actuator that failed unnoticed; 0: no clip.',
               minimum=0.0, length='actuators'),
+    ParamSpec('change_fade_s', 'double', 0.1, 's',
+              'Bumpless run-time parameter change: the step the new parameters make in u_m at '
+              'the sample of the change fades out over this time (core/transfer.py); 0: the '
+              'new commands at once.', minimum=0.0),
     ParamSpec('robust_slope_max', 'double_array', [0.0, 0.0, 0.0], 'mixed',
               "'model' mode: cap on the slope at zero of v_L (N m s/rad), v_eta_i (1/s), v_pi_i "
               "(N m s/rad): v = y rho^2 / (rho ||y|| + eps + rho^2 / cap); 0: no cap, the "

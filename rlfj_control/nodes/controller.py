@@ -9,7 +9,9 @@ samples with the same stamp have arrived, runs one step of the law and publishes
 A run-time change of the parameters continues the law's run (its start-up reference, the
 integral of e_L and the measured acceleration carry over, ModelDerivativeLaw.continue_from),
 so changing a gain does not start the loop anew; a change of law, derivative mode or joints
-starts a new start-up from that sample, as does a new time base.
+starts a new start-up from that sample, as does a new time base. The step that the new
+parameters make in the commands at that sample fades out over ``change_fade_s``
+(rlfj_control.core.transfer: bumpless transfer).
 
 Supervision (logic in rlfj_control.core.supervision): a state message with a non-finite value,
 an array of the wrong length, unknown names, or a stamp that is stale (older than the last
@@ -37,6 +39,7 @@ import numpy as np
 from rclpy.node import Node
 
 from rlfj_control.core.law import LawOutput, ModelDerivativeLaw, make_law
+from rlfj_control.core.transfer import CommandFade
 from rlfj_control.core.params import CONTROLLER_PARAMS
 from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_control.core.supervision import (REASONS, LatencyHistogram, Rejections, StampGate,
@@ -63,6 +66,7 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__('controller')
         self._new_params: dict[str, Any] | None = None
+        self.fade: CommandFade | None = None    # of the last run-time change, while it lasts
         self.watchdog: Watchdog | None = None
         self.configure(declare_parameters(self, CONTROLLER_PARAMS, on_change=self.stage))
         self.gate = StampGate()
@@ -201,13 +205,18 @@ class ControllerNode(Node):
             return
         if self._rebase:                  # a new time base: the law starts afresh
             self.configure(self.params)
+            self.fade = None
             self._rebase = False
             self.new_time_bases += 1
             self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
                                    'after the watchdog tripped (a restarted plant?)')
         if self._new_params is not None:       # the run continues (start-up, integral)
-            self.configure(self._new_params, previous=self.law)
+            previous = self.law
+            self.configure(self._new_params, previous=previous)
             self._new_params = None
+            fade_s = self.params['change_fade_s']
+            self.fade = (CommandFade(previous, fade_s, self.law.command_limit, self.fade)
+                         if fade_s > 0.0 and self.samples > 0 else None)
             restart = (isinstance(self.law, ModelDerivativeLaw) and not self.law.continues_run
                        and self.samples > 0)
             self.get_logger().info('new parameters in effect' + (
@@ -216,6 +225,10 @@ class ControllerNode(Node):
         q, dq = links
         started = time.perf_counter()
         out = self.law.step(from_ns(ns), q, dq, *motors)
+        if self.fade is not None:              # bumpless: the change's step faded out
+            out = self.fade.apply(from_ns(ns), (q, dq, *motors), out)
+            if self.fade.done:
+                self.fade = None
         self.law_time.add(time.perf_counter() - started)
         if not all(np.all(np.isfinite(u)) for u in out.u_m):
             self.non_finite += 1
