@@ -5,7 +5,9 @@ Sections (each can be chosen with ``--only``):
 * ``nominal``: the paper's setting (plant at the nominal values (5.1), controller knowing only
   the +/-50 % bounds, (5.2)-(5.3), +/-50 N m limit) with ``--config`` (config/tuned.yaml), both
   actuators and actuator 2 failing at t = 3 s (the controller is not told).
-* ``robust``: the same config (or ``--robust-config``) on 20 seeded random plants (every
+* ``robust``: ``--robust-config`` (config/robust.yaml, the second config that issue 3 allows:
+  it trades nominal accuracy for robustness; tuned.yaml diverges on every plant of the box
+  through the torque limit, docs/design.md section 4) on 20 seeded random plants (every
   uncertain parameter independently within +/-50 % of nominal; which are uncertain, and the
   bound, are the config's ``uncertain_parameters`` and ``uncertainty``) plus every corner of
   the box,
@@ -359,8 +361,10 @@ def section_ros(rep: Report, config: Path, tag: str) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='check_issue3', description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path, default=ROOT / 'config' / 'tuned.yaml')
-    ap.add_argument('--robust-config', type=Path, default=None,
-                    help='config for the robustness and baseline sections (default: --config)')
+    ap.add_argument('--robust-config', type=Path, default=ROOT / 'config' / 'robust.yaml',
+                    help='config for the robustness and baseline sections (default: '
+                         'config/robust.yaml, the second config; --config is for the '
+                         'nominal figures)')
     ap.add_argument('--two-link-config', type=Path, default=ROOT / 'config' / 'two_link.yaml')
     ap.add_argument('--only', action='append',
                     choices=('nominal', 'robust', 'two_link', 'baseline', 'ros'))
@@ -380,7 +384,7 @@ def main(argv=None) -> int:
                          'command clip off): does the closed loop itself stay stable on it?')
     args = ap.parse_args(argv)
     only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline', 'ros'))
-    rcfg = args.robust_config or args.config
+    rcfg = args.robust_config
     rep = Report()
     t0 = time.perf_counter()
     if 'nominal' in only:
