@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from rlfj_control.core.config import node_params
-from rlfj_control.core.law import make_law
+from rlfj_control.core.law import ModelDerivativeLaw, make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, check_value
 from rlfj_control.core.transfer import CommandFade
 
@@ -101,11 +101,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     pp = dict(pp, duration_s=args.at + args.after)
     t, u0, e0, _ = run_with_change(pp, cp, args.at)
-    _, u, e, _ = run_with_change(pp, cp, args.at, change, carry=not args.fresh)
+    _, u, e, law = run_with_change(pp, cp, args.at, change, carry=not args.fresh)
     k = int(np.searchsorted(t, args.at - 1e-9))
-    how = 'a new start-up (--fresh)' if args.fresh else 'the run continued'
+    if args.fresh:
+        how = 'a new start-up (--fresh)'
+    elif isinstance(law, ModelDerivativeLaw) and not law.continues_run:
+        how = 'a new start-up (the law, derivative mode or joints changed)'
+    else:
+        how = 'the run continued'
     print(f'{args.params_file}: {change or "same parameters"} at t = {t[k]:g} s, {how}; '
-          f'nominal plant, 1/{pp["dt_s"]:g} s samples, {args.after:g} s after the change')
+          f'the file\'s plant, dt {pp["dt_s"]:g} s, {args.after:g} s after the change')
     print(f'  u_m1 just before: {u0[k - 1, 0]:.4g} N m; max |u_m1| over the next 20 ms: '
           f'{np.max(np.abs(u[k:k + 20, 0])):.4g} N m')
     print(f'  max |u_m - u_m without the change| after it: {np.max(np.abs(u[k:] - u0[k:])):.4g} '
