@@ -5,4 +5,4 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
 # shellcheck source=scripts/env.sh
 source scripts/env.sh
-exec python -m pytest -q test "$@"
+exec python -m pytest -q --durations=15 test "$@"
