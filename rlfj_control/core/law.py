@@ -21,6 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from . import bounds as bnd
+from .anti_windup import ModelRecoveryAntiWindup
 from .model import model_from_params
 from . import law_kernel as kernel
 from .startup import SnapPlan
@@ -494,6 +495,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self._start_rows = None  # (batch shape, start-up reference as the kernel takes it)
         self._gain_arg = {}     # batch shape -> the gains as the kernel takes them
         self._flag_args = {}    # (blend, integral) -> the kernel's flags
+        self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup_s) or None
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
@@ -505,6 +507,10 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
         law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
+        if p['anti_windup_s'] > 0.0:
+            law.anti_windup = ModelRecoveryAntiWindup(
+                law.nominal, law.trajectory(0.0)[0], 1.0 / p['rate_hz'], p['command_limit_Nm'],
+                p['anti_windup_s'])
         return law
 
     @classmethod
@@ -549,6 +555,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             return False
         for name in self.RUNNING_STATE:
             setattr(self, name, getattr(previous, name))
+        if self.anti_windup is not None and previous.anti_windup is not None:
+            self.anti_windup.take_state(previous.anti_windup)
         self.continues_run = True
         return True
 
@@ -638,12 +646,17 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         """One sample at time t [s]; states (..., n) with any leading batch axes."""
         t = float(t)
         X = _states(q, dq, q_m1, dq_m1, q_m2, dq_m2)
+        aw = self.anti_windup
+        if aw is not None:
+            X = aw.recovered(X)                   # x + xi (core/anti_windup.py)
         self._advance(t, X)
         shape, X3 = _batch(X, self._gain_mat)
         out, rho = self._kernel_step(t, X3, shape)
         law_out = _law_output(out, rho, shape, X, self.gamma_2)
         if self._xI is not None and self._xI[2] is None:
             self._xI = (self._xI[0], t, law_out.e_L)
+        if aw is not None:                        # the limit, and e_L of the measured x
+            aw.command(t - self._t0, law_out)
         return law_out
 
     def _advance(self, t: float, X: np.ndarray) -> None:
@@ -731,8 +744,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
 
     @command_limit.setter
     def command_limit(self, limit) -> None:
-        self._command_limit = limit
-        self._k[-1][kernel.LIM:kernel.LIM + 2] = 0.0 if limit is None else limit
+        self._command_limit = limit           # with anti-windup, the limit is applied there
+        self._k[-1][kernel.LIM:kernel.LIM + 2] = (
+            0.0 if limit is None or self.anti_windup is not None else limit)
 
 
 # =============================================================================================

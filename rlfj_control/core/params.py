@@ -39,6 +39,9 @@ class ParamSpec:
     # ParameterError (naming the parameter and the rule) for a value that breaks it
     extra_rule: str = ''
     check: Callable[[Any], None] | None = field(default=None, compare=False)
+    # a rule against the other parameters of the set (its text is extra_rule): a function of
+    # (this value, the whole validated set) that is True where the rule holds
+    needs: Callable[[Any, Mapping], bool] | None = field(default=None, compare=False)
 
     def rule(self) -> str:
         """Human-readable rule, as quoted in errors and docs."""
@@ -154,6 +157,10 @@ def validate(specs: Sequence[ParamSpec], values: Mapping[str, Any],
         if spec.name == 'joints':
             continue
         out[spec.name] = check_value(spec, values.get(spec.name, spec.default), n_joints)
+    for spec in specs:
+        if spec.needs is not None and not spec.needs(out[spec.name], out):
+            raise ParameterError(f"parameter '{spec.name}' = {out[spec.name]!r} breaks the "
+                                 f'rule: {spec.rule()}')
     return out
 
 
@@ -313,6 +320,13 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Largest |u_m1|, |u_m2| the controller commands (the actuators\' rating); larger '
               'commands are clipped, also for an actuator that failed unnoticed; 0: no clip.',
               minimum=0.0, length='actuators'),
+    ParamSpec('anti_windup_s', 'double', 0.0, 's',
+              "'model'/'corrected' mode: model-recovery anti-windup at the command limit "
+              '(core/anti_windup.py): for this long after the law starts, the torque the limit '
+              'takes away drives a copy of the nominal model, whose state the law is fed on top '
+              'of the measured one, so that its errors do not wind up; 0: none.', minimum=0.0,
+              extra_rule='> 0 needs command_limit_Nm > 0 for both actuators',
+              needs=lambda v, p: v == 0.0 or all(x > 0.0 for x in p['command_limit_Nm'])),
     ParamSpec('change_fade_s', 'double', 0.1, 's',
               'Bumpless run-time parameter change: the step the new parameters make in u_m at '
               'the sample of the change fades out over this time (core/transfer.py); 0: the '

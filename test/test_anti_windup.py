@@ -1,0 +1,85 @@
+"""Model-recovery anti-windup (rlfj_control/core/anti_windup.py, parameter anti_windup_s): it
+leaves an unsaturated run bit for bit as it was, keeps random#15 (the worst random plant of
+check_issue3, which robust.yaml's law loses through the limit) from running away, batches like
+a single run, and is refused without a command limit."""
+import numpy as np
+import pytest
+
+from rlfj_control.core.anti_windup import ModelRecoveryAntiWindup, linearised_model
+from rlfj_control.core.bounds import Box
+from rlfj_control.core.config import node_params
+from rlfj_control.core.model import model_from_params
+from rlfj_control.core.params import CONTROLLER_PARAMS, UNCERTAIN, ParameterError, validate
+from rlfj_sim.batch import plants_params
+from rlfj_sim.check_issue3 import random_plants
+from rlfj_sim.offline import setup, simulate
+
+from conftest import CONFIG
+
+PP = node_params(CONFIG / 'robust.yaml', 'plant')
+CP = node_params(CONFIG / 'robust.yaml', 'controller')
+
+
+def worst_random_plant():
+    """check_issue3's random#15 (seed 3): m x1.45, L x1.34, J x1.24 / 1.31."""
+    return random_plants(PP, 20, 3, Box.from_params(CP))[15]
+
+
+def test_robust_config_uses_it_and_the_rule_needs_a_command_limit():
+    assert CP['anti_windup_s'] > 0.0 and min(CP['command_limit_Nm']) > 0.0
+    with pytest.raises(ParameterError, match=r"'anti_windup_s' = 2\.5 .*command_limit_Nm > 0"):
+        validate(CONTROLLER_PARAMS, dict(CP, command_limit_Nm=[50.0, 0.0]))
+    with pytest.raises(ValueError, match='command limit > 0 N m'):
+        ModelRecoveryAntiWindup(model_from_params(CP), [1.5], 1e-3, [0.0, 50.0], 2.5)
+
+
+def test_the_linearised_chain_is_the_models_and_the_lqr_gain_stabilises_it():
+    """(2.1)-(2.3) of the nominal single link at q = pi/2 (sin convention: no gravity
+    stiffness there), and eig(A - B K) in the left half-plane."""
+    model = model_from_params(CP)
+    A, B = linearised_model(model, [np.pi / 2])
+    M, K1, K2, J1, B1 = 1.0, 10.0, 10.0, 1.0, 1.0       # (5.1)
+    assert A[1, 0] == pytest.approx(-(K1 + K2) / M, abs=1e-6)
+    assert A[1, 2] == pytest.approx(K1 / M, abs=1e-6) and A[3, 3] == pytest.approx(-B1 / J1)
+    assert A[3, 0] == pytest.approx(K1 / J1, abs=1e-6) and B[3, 0] == 1.0 and B[5, 1] == 1.0
+    aw = ModelRecoveryAntiWindup(model, [np.pi / 2], 1e-3, [50.0, 50.0], 2.5)
+    assert np.max(np.abs(np.linalg.eigvals(aw.Ad))) < 1.0
+
+
+def test_a_run_that_never_reaches_the_limit_is_unchanged_bit_for_bit():
+    pp = dict(PP, duration_s=2.0)
+    plain = simulate(pp, dict(CP, anti_windup_s=0.0))
+    assert np.max(np.abs(plain.command)) < 50.0
+    plant, law, steps = setup(pp, CP)
+    with_aw = simulate(pp, CP)
+    assert law.anti_windup is not None
+    assert np.array_equal(with_aw.x, plain.x) and np.array_equal(with_aw.command, plain.command)
+    assert np.array_equal(with_aw.e_L, plain.e_L)
+
+
+def test_the_worst_random_plant_is_held_instead_of_running_away():
+    """Without it the cascade's commands run away through the limit (check_issue3: 55.6 rad);
+    with it the link is within 0.1 rad of q_d over [1, 10] s, and e_L is the measured error."""
+    name, pp, _ = worst_random_plant()
+    assert name == 'random#15'
+    runs = {w: simulate(pp, dict(CP, anti_windup_s=w)) for w in (0.0, CP['anti_windup_s'])}
+    late = runs[0.0].t >= 1.0
+    assert np.max(np.abs(runs[0.0].e_L[late])) > 5.0
+    held = runs[CP['anti_windup_s']]
+    assert np.max(np.abs(held.command)) == 50.0          # it did reach the limit
+    assert np.max(np.abs(held.e_L[late])) < 0.1
+    q_d = np.pi / 2 + np.sin(held.t)                     # (5.2)
+    assert np.allclose(held.e_L[:, 0], q_d - held.x[:, 0], atol=1e-12)
+
+
+def test_a_batch_with_one_saturating_plant_equals_its_single_runs():
+    _, heavy, _ = worst_random_plant()
+    pp = dict(PP, duration_s=1.5)
+    scales = np.stack([np.ones((8, 1)),
+                       np.array([[heavy[k][0] / PP[k][0]] for k in UNCERTAIN])])
+    batch = simulate(plants_params(pp, scales), CP, batch_shape=(2,))
+    for k, plant in enumerate((pp, dict(heavy, duration_s=1.5))):
+        one = simulate(plant, CP)
+        assert np.max(np.abs(one.x - batch.x[:, k])) <= 1e-9
+        assert np.max(np.abs(one.command - batch.command[:, k])) <= 1e-6
+    assert np.max(np.abs(batch.command[:, 1])) == 50.0
