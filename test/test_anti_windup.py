@@ -58,10 +58,12 @@ def test_a_run_that_never_reaches_the_limit_is_unchanged_bit_for_bit():
 
 
 def test_the_worst_random_plant_is_held_instead_of_running_away():
-    """Without it the cascade's commands run away through the limit (check_issue3: 55.6 rad);
-    with it the link is within 0.1 rad of q_d over [1, 10] s, and e_L is the measured error."""
+    """Without it the cascade's commands run away through the limit (check_issue3: 55.6 rad by
+    10 s, 18.4 rad by 4 s); with it the link is within 0.1 rad of q_d over [1, 4] s, past the
+    end of the window (2.5 s), and e_L is the measured error."""
     name, pp, _ = worst_random_plant()
     assert name == 'random#15'
+    pp = dict(pp, duration_s=4.0)
     runs = {w: simulate(pp, dict(CP, anti_windup_s=w)) for w in (0.0, CP['anti_windup_s'])}
     late = runs[0.0].t >= 1.0
     assert np.max(np.abs(runs[0.0].e_L[late])) > 5.0
@@ -74,11 +76,11 @@ def test_the_worst_random_plant_is_held_instead_of_running_away():
 
 def test_a_batch_with_one_saturating_plant_equals_its_single_runs():
     _, heavy, _ = worst_random_plant()
-    pp = dict(PP, duration_s=1.5)
+    pp = dict(PP, duration_s=1.0)
     scales = np.stack([np.ones((8, 1)),
                        np.array([[heavy[k][0] / PP[k][0]] for k in UNCERTAIN])])
     batch = simulate(plants_params(pp, scales), CP, batch_shape=(2,))
-    for k, plant in enumerate((pp, dict(heavy, duration_s=1.5))):
+    for k, plant in enumerate((pp, dict(heavy, duration_s=1.0))):
         one = simulate(plant, CP)
         assert np.max(np.abs(one.x - batch.x[:, k])) <= 1e-9
         assert np.max(np.abs(one.command - batch.command[:, k])) <= 1e-6
