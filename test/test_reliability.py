@@ -234,12 +234,18 @@ def test_bad_parameters_refused_at_start_up_with_one_line(tmp_path):
                                     cwd=ROOT, env=child_env(), stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True)
              for name, (module, args, _) in cases.items()}
-    for name, proc in procs.items():
-        out, err = proc.communicate(timeout=60)
-        lines = [line for line in err.splitlines() if line.strip()]
-        assert proc.returncode == 2, (name, out, err)
-        assert len(lines) == 1 and lines[0].startswith('[ERROR] bad parameter: '), (name, err)
-        assert name in lines[0] and cases[name][2] in lines[0], (name, lines[0])
+    try:
+        for name, proc in procs.items():
+            out, err = proc.communicate(timeout=60)
+            lines = [line for line in err.splitlines() if line.strip()]
+            assert proc.returncode == 2, (name, out, err)
+            assert len(lines) == 1 and lines[0].startswith('[ERROR] bad parameter: '), (name, err)
+            assert name in lines[0] and cases[name][2] in lines[0], (name, lines[0])
+    finally:        # a node that did not exit must not load the rest of the run
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
 
 
 def lockstep_plant_config(tmp_path, controller: dict | None = None, **plant) -> str:

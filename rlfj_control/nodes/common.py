@@ -124,13 +124,24 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     command line or in a params file breaks a rule. With ``on_change``, run-time changes are
     validated as a whole set and then handed to it; an invalid change is refused with the
     reason. Without it, parameters are read-only after start-up.
+
+    A ParameterError destroys ``node`` before it propagates. The node cannot run anyway, and
+    destroying it here is an explicit call. Otherwise the rcl node would be torn down in the
+    garbage collection of the exception's traceback, with the GIL held. That teardown once
+    spun for minutes in a clean-clone CI run of 12 such processes (py-spy: the main thread in
+    clock_gettime under the implicit ``del exc`` of spin_node's handler).
     """
-    for spec in specs:
-        try:
-            node.declare_parameter(spec.name, spec.default, _descriptor(spec))
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            raise ParameterError(_declare_problem(spec, exc)) from None
-    values = validate(specs, {s.name: _plain(node.get_parameter(s.name).value) for s in specs})
+    try:
+        for spec in specs:
+            try:
+                node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+            except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+                raise ParameterError(_declare_problem(spec, exc)) from None
+        values = validate(specs, {s.name: _plain(node.get_parameter(s.name).value)
+                                  for s in specs})
+    except ParameterError:
+        node.destroy_node()
+        raise
 
     def on_set(params) -> SetParametersResult:
         if on_change is None:
