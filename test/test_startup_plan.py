@@ -77,9 +77,10 @@ def test_snap_plan_keeps_an_off_nominal_plant_the_psi_start_up_loses():
                                    Box.from_params(cp))[3]
     plant = dict(plant, duration_s=2.5)
     errors = {}
-    for key, shape, T, aw in (('snap', 'snap', cp['startup_s'], cp['anti_windup_s']),
-                              ('psi', 'psi', 1.0, cp['anti_windup_s']), ('psi, no anti-windup',
-                                                                       'psi', 1.0, 0.0)):
+    runs = (('snap', 'snap', cp['startup_s'], cp['anti_windup_s']),
+            ('psi', 'psi', 1.0, cp['anti_windup_s']),
+            ('psi, no anti-windup', 'psi', 1.0, 0.0))
+    for key, shape, T, aw in runs:
         trace = simulate(plant, dict(cp, startup_shape=shape, startup_s=T, anti_windup_s=aw))
         errors[key] = float(np.max(np.abs(trace.e_L[trace.t >= 1.0])))
     assert errors['snap'] <= 2e-2 < errors['psi'], errors

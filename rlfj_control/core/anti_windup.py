@@ -95,7 +95,8 @@ class ModelRecoveryAntiWindup:
                               * dt)
         self.Ad, self.Bd = E[:m, :m], E[:m, m:]
         self.n = n
-        self.limit = np.repeat(np.asarray(limit, dtype=float), n)  # (2n,): u_1 then u_2
+        self.rating = np.asarray(limit, dtype=float)                # (2,) [N m]
+        self.limit = np.repeat(self.rating, n)                     # (2n,): u_1 then u_2
         self.window_s = float(window_s)
         self.xi = None          # (..., 6n) once a deficit has been seen; None: exactly 0
 
@@ -114,11 +115,9 @@ class ModelRecoveryAntiWindup:
         sent: u = sat(u_c + K xi); advance xi by one period with the deficit; e_L, de_L back to
         the measured ones. ``since_start`` [s]: t - t0 of the law's run."""
         if self.xi is None and not any(np.any(np.abs(u) > lim) for u, lim in
-                                       zip(out.u_m, self.limit[::self.n])):
+                                       zip(out.u_m, self.rating)):
             return                      # within the limit, xi = 0: the law's output as it is
-        u_c = np.concatenate([np.asarray(u, dtype=float)[..., None, :] for u in out.u_m],
-                             axis=-2)
-        u_c = u_c.reshape(u_c.shape[:-2] + (2 * self.n,))
+        u_c = np.concatenate([np.asarray(u, dtype=float) for u in out.u_m], axis=-1)  # u_1, u_2
         u = u_c if self.xi is None else u_c + _apply(self.K, self.xi)
         sent = np.minimum(np.maximum(u, -self.limit), self.limit)
         if self.xi is not None:          # the measured errors: x = (x + xi) - xi
