@@ -9,8 +9,9 @@
 # rlfj_control.tuning.startup_plan). The link gains keep the link loop stable over the whole
 # box: with the earlier k_L 5, cap 1, alpha 25, k_I_L 300 the 32 heaviest-link corners diverged
 # even without any torque limit, now none does (docs/design.md section 4, "The link loop").
-# 227 of check_issue3's 276 plants pass; the 23 that diverge do so through the torque limit (39
-# without the model-recovery anti-windup of anti_windup_s, which holds random#15 within 0.06 rad).
+# 229 of check_issue3's 276 plants pass and none diverges, with the model-recovery anti-windup
+# of anti_windup and its actuator check (without it 227 pass and 39 diverge, all through the
+# torque limit); the worst plant stays within 0.51 rad, random#15 within 0.095 rad.
 # Nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01 rad after 1 s) and
 # 1.1e-2 rad over [4, 10] s after actuator 2 fails, against tuned.yaml's 1.1e-4 and 2.6e-3.
 # Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
@@ -56,7 +57,7 @@ controller:
     startup_shape: snap            # its a0 part from the LP-designed snap profile (startup_snap default)
     rate_hz: 1000.0
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
-    anti_windup_s: 2.5             # deficits at that limit drive the model-recovery anti-windup until 2.5 s
+    anti_windup: true              # deficits at that limit drive the model-recovery anti-windup
     alpha_per_s: 40.0              # r_L = alpha e_L + de_L (3.2) [1/s]
     k_L: 3.0                       # link slope S_L = (k_L gamma_2 + 2 x 0.5) / 10 = 0.61 rad per rad/s
     k_eta: [30.0, 30.0]

@@ -265,7 +265,7 @@ def without_torque_limit(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
     """The plant and controller parameters with neither the plant's torque limit (1e9 N m) nor
     the controller's command clip (0: none), and so no anti-windup (nothing to recover from)."""
     return (dict(pp, torque_limit_Nm=[1e9] * len(pp['torque_limit_Nm'])),
-            dict(cp, command_limit_Nm=[0.0] * len(cp['command_limit_Nm']), anti_windup_s=0.0))
+            dict(cp, command_limit_Nm=[0.0] * len(cp['command_limit_Nm']), anti_windup=False))
 
 
 def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:

@@ -54,6 +54,7 @@ def run_with_change(pp: Mapping, cp: Mapping, t_change: float, change: Mapping |
             out = laws[-1].step(t, *states)
             if fades and not fades[0].done:
                 out = fades[0].apply(t, states, out)
+                laws[-1].sent(out.u_m)
             return out
 
     t, u, e = [], [], []

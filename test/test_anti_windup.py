@@ -1,11 +1,12 @@
-"""Model-recovery anti-windup (rlfj_control/core/anti_windup.py, parameter anti_windup_s): it
+"""Model-recovery anti-windup (rlfj_control/core/anti_windup.py, parameter anti_windup): it
 leaves an unsaturated run bit for bit as it was, keeps random#15 (the worst random plant of
 check_issue3, which robust.yaml's law loses through the limit) from running away, batches like
-a single run, and is refused without a command limit."""
+a single run, and is refused without a command limit. After the actuator check finds actuator
+2 failed, its deficits are not counted and K is the gain of actuator 1 alone."""
 import numpy as np
 import pytest
 
-from rlfj_control.core.anti_windup import ModelRecoveryAntiWindup, linearised_model
+from rlfj_control.core.anti_windup import ModelRecoveryAntiWindup, linearised_model, recovery_model
 from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
@@ -26,11 +27,11 @@ def worst_random_plant():
 
 
 def test_robust_config_uses_it_and_the_rule_needs_a_command_limit():
-    assert CP['anti_windup_s'] > 0.0 and min(CP['command_limit_Nm']) > 0.0
-    with pytest.raises(ParameterError, match=r"'anti_windup_s' = 2\.5 .*command_limit_Nm > 0"):
+    assert CP['anti_windup'] is True and min(CP['command_limit_Nm']) > 0.0
+    with pytest.raises(ParameterError, match=r"'anti_windup' = True .*command_limit_Nm > 0"):
         validate(CONTROLLER_PARAMS, dict(CP, command_limit_Nm=[50.0, 0.0]))
     with pytest.raises(ValueError, match='command limit > 0 N m'):
-        ModelRecoveryAntiWindup(model_from_params(CP), [1.5], 1e-3, [0.0, 50.0], 2.5)
+        ModelRecoveryAntiWindup(model_from_params(CP), [1.5], 1e-3, [0.0, 50.0])
 
 
 def test_the_linearised_chain_is_the_models_and_the_lqr_gain_stabilises_it():
@@ -42,13 +43,27 @@ def test_the_linearised_chain_is_the_models_and_the_lqr_gain_stabilises_it():
     assert A[1, 0] == pytest.approx(-(K1 + K2) / M, abs=1e-6)
     assert A[1, 2] == pytest.approx(K1 / M, abs=1e-6) and A[3, 3] == pytest.approx(-B1 / J1)
     assert A[3, 0] == pytest.approx(K1 / J1, abs=1e-6) and B[3, 0] == 1.0 and B[5, 1] == 1.0
-    aw = ModelRecoveryAntiWindup(model, [np.pi / 2], 1e-3, [50.0, 50.0], 2.5)
+    aw = ModelRecoveryAntiWindup(model, [np.pi / 2], 1e-3, [50.0, 50.0])
     assert np.max(np.abs(np.linalg.eigvals(aw.Ad))) < 1.0
+
+
+def test_the_copy_has_the_heaviest_link_and_a_failed_channel_leaves_b_and_k():
+    """recovery_model: m and L at +50 % (inertia x3.375); the gains of actuator 1 alone have a
+    zero row for actuator 2, take no deficit through it and still recover (|eig| < 1)."""
+    heavy = recovery_model(CP)
+    assert heavy.links.mass[0] == pytest.approx(1.5) and heavy.links.length[0] == pytest.approx(1.5)
+    A, _ = linearised_model(heavy, [np.pi / 2])
+    assert A[1, 0] == pytest.approx(-20.0 / 3.375, rel=1e-6)
+    aw = ModelRecoveryAntiWindup(heavy, [np.pi / 2], 1e-3, [50.0, 50.0])
+    K, Ad, Bd = aw.gains(0b01)                       # channel 0 (u_1) delivers, u_2 does not
+    assert np.all(K[1] == 0.0) and np.all(Bd[:, 1] == 0.0) and np.any(K[0] != 0.0)
+    assert np.max(np.abs(np.linalg.eigvals(Ad))) < 1.0
+    assert not np.any(aw.gains(0b00)[0])             # nothing left: no recovery
 
 
 def test_a_run_that_never_reaches_the_limit_is_unchanged_bit_for_bit():
     pp = dict(PP, duration_s=2.0)
-    plain = simulate(pp, dict(CP, anti_windup_s=0.0))
+    plain = simulate(pp, dict(CP, anti_windup=False))
     assert np.max(np.abs(plain.command)) < 50.0
     plant, law, steps = setup(pp, CP)
     with_aw = simulate(pp, CP)
@@ -59,15 +74,15 @@ def test_a_run_that_never_reaches_the_limit_is_unchanged_bit_for_bit():
 
 def test_the_worst_random_plant_is_held_instead_of_running_away():
     """Without it the cascade's commands run away through the limit (check_issue3: 55.6 rad by
-    10 s, 18.4 rad by 4 s); with it the link is within 0.1 rad of q_d over [1, 4] s, past the
-    end of the window (2.5 s), and e_L is the measured error."""
+    10 s, 18.4 rad by 4 s); with it the link is within 0.1 rad of q_d over [1, 4] s, and e_L is
+    the measured error."""
     name, pp, _ = worst_random_plant()
     assert name == 'random#15'
     pp = dict(pp, duration_s=4.0)
-    runs = {w: simulate(pp, dict(CP, anti_windup_s=w)) for w in (0.0, CP['anti_windup_s'])}
-    late = runs[0.0].t >= 1.0
-    assert np.max(np.abs(runs[0.0].e_L[late])) > 5.0
-    held = runs[CP['anti_windup_s']]
+    runs = {w: simulate(pp, dict(CP, anti_windup=w)) for w in (False, True)}
+    late = runs[False].t >= 1.0
+    assert np.max(np.abs(runs[False].e_L[late])) > 5.0
+    held = runs[True]
     assert np.max(np.abs(held.command)) == 50.0          # it did reach the limit
     assert np.max(np.abs(held.e_L[late])) < 0.1
     q_d = np.pi / 2 + np.sin(held.t)                     # (5.2)

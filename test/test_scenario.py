@@ -12,7 +12,7 @@ import pytest
 
 from rlfj_control.bag.reader import FAILED, read_bag, read_mcap_independent
 from rlfj_control.core.config import node_params
-from rlfj_sim.offline import paper_failure, parse_fault, simulate
+from rlfj_sim.offline import lockstep, paper_failure, parse_fault, setup, simulate
 
 from conftest import CONFIG, executable, run_command
 
@@ -144,3 +144,30 @@ def test_two_link_arm_fails_both_joints_over_ros_as_offline(tmp_path_factory):
     assert bag.joint_states.position.shape == (STEPS + 1, 2)
     assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
     assert np.max(np.abs(bag.motor_commands.u_m1 - trace.command[:, 0])) <= 1e-9
+
+
+def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_factory):
+    """config/robust.yaml (its anti-windup and actuator check run inside the controller node),
+    4 s with actuator 2 failing at 3 s: the ROS lockstep run equals the offline run, and the
+    controller logs, once, that actuator 2 does not deliver, at the time the offline check
+    finds it (within 0.1 s of the failure)."""
+    folder = tmp_path_factory.mktemp('robust')
+    params = folder / 'robust_4s.yaml'
+    params.write_text((CONFIG / 'robust.yaml').read_text().replace('duration_s: 10.0',
+                                                                   'duration_s: 4.0'))
+    proc = run_command([executable('bringup'), '--bag', str(folder / 'bag'), '--params-file',
+                        str(params), '--fail', 'joint1:2@3.0'], timeout=600,
+                       log=folder / 'bringup.log')
+    log = (folder / 'bringup.log').read_text()
+    assert proc.returncode == 0, log[-5000:]
+    bag = read_bag(folder / 'bag', require=TOPICS)
+    pp = node_params(params, 'plant')
+    cp = node_params(params, 'controller')
+    plant, law, steps = setup(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
+    lockstep(plant, law, steps, lambda *_: None)
+    (found,) = law.anti_windup.check.found()
+    assert found[:2] == (2, 0) and 3.0 < found[2] <= 3.1
+    trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
+    assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
+    assert log.count('actuator 2 of joint1 does not deliver its command') == 1, log[-5000:]
+    assert f'(since t = {found[2]:.3f} s)' in log

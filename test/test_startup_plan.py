@@ -70,18 +70,18 @@ def test_psi_shape_is_unchanged_and_snap_shape_follows_the_plan():
 def test_snap_plan_keeps_an_off_nominal_plant_the_psi_start_up_loses():
     """random#03 of check_issue3 (m x1.39, L x1.09, K_2 x0.59): robust.yaml with the designed
     snap plan tracks from 1 s; the same config with the psi start-up of 1 s misses 2e-2 rad,
-    and diverges without the anti-windup (anti_windup_s 0)."""
+    and diverges without the anti-windup (anti_windup false)."""
     from rlfj_sim.check_issue3 import random_plants
     cp = node_params(CONFIG / 'robust.yaml', 'controller')
     name, plant, _ = random_plants(node_params(CONFIG / 'robust.yaml', 'plant'), 20, 3,
                                    Box.from_params(cp))[3]
     plant = dict(plant, duration_s=2.5)
     errors = {}
-    runs = (('snap', 'snap', cp['startup_s'], cp['anti_windup_s']),
-            ('psi', 'psi', 1.0, cp['anti_windup_s']),
-            ('psi, no anti-windup', 'psi', 1.0, 0.0))
+    runs = (('snap', 'snap', cp['startup_s'], True),
+            ('psi', 'psi', 1.0, True),
+            ('psi, no anti-windup', 'psi', 1.0, False))
     for key, shape, T, aw in runs:
-        trace = simulate(plant, dict(cp, startup_shape=shape, startup_s=T, anti_windup_s=aw))
+        trace = simulate(plant, dict(cp, startup_shape=shape, startup_s=T, anti_windup=aw))
         errors[key] = float(np.max(np.abs(trace.e_L[trace.t >= 1.0])))
     assert errors['snap'] <= 2e-2 < errors['psi'], errors
     assert errors['psi, no anti-windup'] > 1.0, errors

@@ -1,4 +1,4 @@
-"""Model-recovery anti-windup at the command limit (parameter ``anti_windup_s``).
+"""Model-recovery anti-windup at the command limit (parameter ``anti_windup``).
 
 Why: the law (3.15) is a high-gain cascade that assumes its command reaches the actuator. In the
 start-up of a heavy plant of the +/-50 % box the command exceeds the actuators' rating; the
@@ -7,8 +7,8 @@ cascade's commands run away (docs/design.md section 4: robust.yaml's 39 divergin
 diverge through the limit, none without it).
 
 What (model recovery anti-windup, Zaccarian & Teel, "Modern Anti-windup Synthesis", 2011,
-ch. 3): a copy of the nominal model (2.1)-(2.3), linearised about the start of the trajectory,
-is driven by the torque the limit took away,
+ch. 3): a copy of the model (2.1)-(2.3), linearised about the start of the trajectory, is driven
+by the torque the limit took away,
 
     xi' = (A - B K) xi + B delta,   delta = u_c + v - sat(u_c + v),   v = K xi,
 
@@ -19,24 +19,44 @@ to 0 through v, the plant is steered onto that state. Without saturation delta =
 and the law's output is the plain law's, bit for bit. e_L and de_L in the output are the
 measured ones (x, not x + xi); the law's internal signals (r_L, eta_i, Pi_i) are those of x + xi.
 
-The deficit is counted for ``window_s`` seconds after the law's start (its start-up, where the
-limit binds), then xi decays on its own: an actuator that fails unnoticed (the paper's
-scenario, 3 s) leaves its loop commanding up to the limit, and a deficit model would take that
-for torque the link had got (measured: with the window open for the whole run the failure runs
-lose 0.2-1.4 rad on the 49 plants robust.yaml fails, docs/design.md).
+The model copy is the law's nominal model with the box's heaviest link (link mass and length at
++u_k, :func:`recovery_model`): K designed for the slowest link of the box recovers gently enough
+for it and for every lighter one (measured on check_issue3's 276 plants with robust.yaml: 2 runs
+diverge, against 18 with the nominal link; docs/design.md section 4).
+
+An actuator that fails unnoticed (the paper's scenario, 3 s) leaves its loop commanding up to the
+limit while its rotor gets nothing; counted as a deficit, that command would be taken for torque
+the link had got. :class:`.actuator_check.ActuatorCheck` tells which actuators deliver: a failed
+one's deficit is not counted, and from then on K and the model copy are those of the actuators
+that are left (B without the failed columns).
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
 
-#: LQR weights of K: Q = diag(Q_LINK on q, 1 on the other five blocks), R = R_INPUT I. Chosen on
-#: the 49 plants of check_issue3 that robust.yaml fails with a 2 s window (plants beyond 5 rad:
-#: R_INPUT 1e-3: 34, 1e-2: 24, 1e-1: 25, 1: 24; scratch runs, docs/design.md section 4).
+from .bounds import Box
+from .model import model_from_params
+
+#: LQR weights of K: Q = diag(Q_LINK on q, 1 on the other five blocks), R = R_INPUT I, and
+#: R_FAILED I once an actuator is found failed. Measured on the 49 plants of check_issue3 that
+#: robust.yaml fails (scratch runs, docs/design.md section 4): with R_INPUT for every pattern,
+#: 1e-3 / 1e-2 / 3e-2 / 0.1 / 1 left 5 / 2 / 1 / 0 / 4 runs diverged, but 0.1 lets the worst
+#: both-actuator run grow to 0.96 rad (0.51 at 1e-2); 1e-2 with 0.1 after a failure: 0 diverged.
 Q_LINK = 100.0
 R_INPUT = 1e-2
+R_FAILED = 1e-1
 #: the finite-difference step of the linearisation of (2.1)-(2.3) [state units]
 LINEARISE_STEP = 1e-6
+
+
+def recovery_model(p):
+    """The model of the copy: the law's nominal model of the parameter set ``p`` with the link
+    mass and length at the top of the box, m (1 + u_m), L (1 + u_L)."""
+    box = Box.from_params(p)
+    return model_from_params(dict(
+        p, link_mass_kg=[m * (1.0 + box.mass) for m in p['link_mass_kg']],
+        link_length_m=[v * (1.0 + box.rel('link_length_m')) for v in p['link_length_m']]))
 
 
 def linearised_model(model, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,6 +86,14 @@ def linearised_model(model, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
+def _pair(u_m) -> np.ndarray:
+    """The command pair (u_1, u_2) as one array (2, ..., n)."""
+    try:
+        return np.array(u_m, float)
+    except ValueError:          # commands of different (broadcastable) shapes
+        return np.stack(np.broadcast_arrays(*u_m))
+
+
 def _apply(M: np.ndarray, x: np.ndarray) -> np.ndarray:
     """M x over the last axis of x (..., k), M (m, k): the same sums in the same order for a
     batch as for one run (a BLAS product need not be), so a batch equals its single runs."""
@@ -75,34 +103,54 @@ def _apply(M: np.ndarray, x: np.ndarray) -> np.ndarray:
 class ModelRecoveryAntiWindup:
     """xi of the module docstring for one law; states and commands with any batch axes.
 
-    ``model``: the law's nominal model; ``q0`` [rad]: the linearisation point (the trajectory's
-    start); ``dt`` [s]: the sample period (xi held over it, ZOH); ``limit`` (2,) [N m]: the
-    actuators' rating (> 0); ``window_s`` [s]: deficits counted for t - t0 < window_s.
+    ``model``: the model of the copy (:func:`recovery_model`); ``q0`` [rad]: the linearisation
+    point (the trajectory's start); ``dt`` [s]: the sample period (xi held over it, ZOH);
+    ``limit`` (2,) [N m]: the actuators' rating (> 0); ``check``: the
+    :class:`.actuator_check.ActuatorCheck` of the law, or None (every actuator taken as
+    delivering).
     """
 
-    def __init__(self, model, q0, dt: float, limit, window_s: float):
-        if not (window_s > 0.0 and np.all(np.asarray(limit, dtype=float) > 0.0)):
-            raise ValueError(f'anti-windup needs a window > 0 s and a command limit > 0 N m for '
-                             f'both actuators, got {window_s!r} s and {limit!r} N m')
-        A, B = linearised_model(model, q0)
-        n = model.n
-        Q = np.diag(np.r_[np.full(n, Q_LINK), np.ones(5 * n)])
-        R = R_INPUT * np.eye(2 * n)
-        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-        self.K = np.linalg.solve(R, B.T @ P)                     # v = K xi, (2n, 6n)
-        m = 6 * n
-        E = scipy.linalg.expm(np.block([[A - B @ self.K, B], [np.zeros((2 * n, m + 2 * n))]])
-                              * dt)
-        self.Ad, self.Bd = E[:m, :m], E[:m, m:]
-        self.n = n
+    def __init__(self, model, q0, dt: float, limit, check=None):
+        if not np.all(np.asarray(limit, dtype=float) > 0.0):
+            raise ValueError(f'anti-windup needs a command limit > 0 N m for both actuators, '
+                             f'got {limit!r} N m')
+        self.A, self.B = linearised_model(model, q0)
+        self.n = n = model.n
+        self.dt = float(dt)
+        self._gains = {}        # delivering channels (a bit per channel) -> (K, Ad, Bd)
+        self.K, self.Ad, self.Bd = self.gains((1 << 2 * n) - 1)
         self.rating = np.asarray(limit, dtype=float)                # (2,) [N m]
         self.limit = np.repeat(self.rating, n)                     # (2n,): u_1 then u_2
-        self.window_s = float(window_s)
         self.xi = None          # (..., 6n) once a deficit has been seen; None: exactly 0
+        self.check = check
+
+    def gains(self, delivering: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K (2n, 6n), Ad (6n, 6n), Bd (6n, 2n)) with only the channels of the bit mask
+        ``delivering`` (bit i: channel i of u_1, u_2) in B; all zero when a joint has none left
+        (nothing can recover it: xi is dropped)."""
+        if delivering not in self._gains:
+            n, m = self.n, 6 * self.n
+            on = np.array([bool(delivering >> i & 1) for i in range(2 * n)])
+            if not all(on[j] or on[n + j] for j in range(n)):
+                self._gains[delivering] = (np.zeros((2 * n, m)), np.zeros((m, m)),
+                                           np.zeros((m, 2 * n)))
+            else:
+                B = self.B * on
+                Q = np.diag(np.r_[np.full(n, Q_LINK), np.ones(5 * n)])
+                R = (R_INPUT if on.all() else R_FAILED) * np.eye(2 * n)
+                P = scipy.linalg.solve_continuous_are(self.A, B, Q, R)
+                K = np.linalg.solve(R, B.T @ P)                    # v = K xi
+                E = scipy.linalg.expm(np.block([[self.A - B @ K, B],
+                                                [np.zeros((2 * n, m + 2 * n))]]) * self.dt)
+                self._gains[delivering] = (K, E[:m, :m], E[:m, m:])
+        return self._gains[delivering]
 
     def take_state(self, other: 'ModelRecoveryAntiWindup') -> None:
-        """Continue ``other``'s xi (a run-time parameter change, law.continue_from)."""
+        """Continue ``other``'s xi and actuator check (a run-time parameter change,
+        law.continue_from)."""
         self.xi = other.xi
+        if self.check is not None and other.check is not None:
+            self.check.take_state(other.check)
 
     def recovered(self, X: np.ndarray) -> np.ndarray:
         """x + xi for the states X (6, ..., n) (law._states' layout)."""
@@ -110,24 +158,51 @@ class ModelRecoveryAntiWindup:
             return X
         return X + np.moveaxis(self.xi.reshape(self.xi.shape[:-1] + (6, self.n)), -2, 0)
 
-    def command(self, since_start: float, out) -> None:
+    def command(self, t: float, X: np.ndarray, out) -> None:
         """Turn the law's output ``out`` (LawOutput for the states x + xi) into the command
-        sent: u = sat(u_c + K xi); advance xi by one period with the deficit; e_L, de_L back to
-        the measured ones. ``since_start`` [s]: t - t0 of the law's run."""
-        if self.xi is None and not any(np.any(np.abs(u) > lim) for u, lim in
-                                       zip(out.u_m, self.rating)):
-            return                      # within the limit, xi = 0: the law's output as it is
+        sent: u = sat(u_c + K xi); advance xi by one period with the deficit of the actuators
+        that deliver; e_L, de_L back to the measured ones. ``t`` [s], ``X`` (6, ..., n): the
+        sample's time and measured states (for ``check``)."""
+        pair = _pair(out.u_m)                                            # (2, ..., n)
+        if self.xi is None and not (np.abs(pair) > self.rating.reshape(
+                (2,) + (1,) * (pair.ndim - 1))).any():
+            self._checked(t, X, pair)      # within the limit, xi = 0: the law's output as it is
+            return
+        K, Ad, Bd = self._matrices()
         u_c = np.concatenate([np.asarray(u, dtype=float) for u in out.u_m], axis=-1)  # u_1, u_2
-        u = u_c if self.xi is None else u_c + _apply(self.K, self.xi)
+        u = u_c if self.xi is None else u_c + _apply(K, self.xi)
         sent = np.minimum(np.maximum(u, -self.limit), self.limit)
         if self.xi is not None:          # the measured errors: x = (x + xi) - xi
             xi_q, xi_dq = self.xi[..., :self.n], self.xi[..., self.n:2 * self.n]
             out.e_L = out.e_L + xi_q
             out.de_L = out.de_L + xi_dq
         delta = u - sent
-        counting = since_start < self.window_s and np.any(delta != 0.0)
+        failed = None if self.check is None else self.check.failed
+        if failed is not None:          # no deficit from an actuator that does not deliver
+            delta = np.where(np.concatenate((failed[0], failed[1]), axis=-1), 0.0, delta)
+        counting = np.any(delta != 0.0)
         if counting or self.xi is not None:
-            xi = 0.0 if self.xi is None else _apply(self.Ad, self.xi)
-            self.xi = xi + (_apply(self.Bd, delta) if counting else 0.0)
+            xi = 0.0 if self.xi is None else _apply(Ad, self.xi)
+            self.xi = xi + (_apply(Bd, delta) if counting else 0.0)
         shape = np.shape(out.u_m[0])
         out.u_m = tuple(sent[..., i * self.n:(i + 1) * self.n].reshape(shape) for i in (0, 1))
+        self._checked(t, X, _pair(out.u_m))
+
+    def _checked(self, t: float, X: np.ndarray, sent: np.ndarray) -> None:
+        if self.check is not None:
+            self.check.update(t, X, sent)
+
+    def _matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K, Ad, Bd) of the actuators that deliver: the full set while none has failed, else
+        per run of a batch (..., 2n, 6n) etc."""
+        failed = None if self.check is None else self.check.failed
+        if failed is None or not np.any(failed):
+            return self.K, self.Ad, self.Bd
+        on = ~np.concatenate((failed[0], failed[1]), axis=-1)           # (..., 2n)
+        mask = (on * (1 << np.arange(2 * self.n))).sum(axis=-1)         # (...)
+        if mask.ndim == 0:
+            return self.gains(int(mask))
+        keys = np.unique(mask)
+        table = [self.gains(int(k)) for k in keys]
+        index = np.searchsorted(keys, mask)
+        return tuple(np.stack([g[j] for g in table])[index] for j in range(3))

@@ -21,7 +21,8 @@ from typing import Mapping
 import numpy as np
 
 from . import bounds as bnd
-from .anti_windup import ModelRecoveryAntiWindup
+from .actuator_check import ActuatorCheck
+from .anti_windup import ModelRecoveryAntiWindup, recovery_model
 from .model import model_from_params
 from . import law_kernel as kernel
 from .startup import SnapPlan
@@ -132,6 +133,20 @@ class _CommandLimit:
         out.u_m = tuple(np.minimum(np.maximum(u, -L), L) if L > 0.0 else u   # np.clip, faster
                         for u, L in zip(out.u_m, lim))
         return out
+
+    def sent(self, u_m) -> None:
+        """The command pair actually sent after the last step, when the caller changed the
+        law's output (a bumpless fade, a zero command in place of a non-finite one): a law that
+        tests its actuators (the anti-windup's check) tests the next period against it."""
+        aw = getattr(self, 'anti_windup', None)
+        if aw is not None and aw.check is not None:
+            aw.check.resend(np.stack(np.broadcast_arrays(*u_m)))     # (2, ..., n)
+
+    def actuator_failures(self) -> list[tuple[int, int, float]]:
+        """(actuator 1 or 2, joint index, t [s]) of each actuator the anti-windup's check
+        (core/actuator_check.py) found not delivering its command; [] for a law without it."""
+        aw = getattr(self, 'anti_windup', None)
+        return [] if aw is None or aw.check is None else aw.check.found()
 
 
 # --- what the compiled laws (law_kernel) share: their arguments and outputs ---------------------
@@ -495,7 +510,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self._start_rows = None  # (batch shape, start-up reference as the kernel takes it)
         self._gain_arg = {}     # batch shape -> the gains as the kernel takes them
         self._flag_args = {}    # (blend, integral) -> the kernel's flags
-        self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup_s) or None
+        self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup) or None
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
@@ -507,10 +522,11 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
         law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
-        if p['anti_windup_s'] > 0.0:
+        if p['anti_windup']:
             law.anti_windup = ModelRecoveryAntiWindup(
-                law.nominal, law.trajectory(0.0)[0], 1.0 / p['rate_hz'], p['command_limit_Nm'],
-                p['anti_windup_s'])
+                recovery_model(p), law.trajectory(0.0)[0], 1.0 / p['rate_hz'],
+                p['command_limit_Nm'], ActuatorCheck(law.nominal, bnd.Box.from_params(p),
+                                                     p['T_m_bound_Nm']))
         return law
 
     @classmethod
@@ -645,7 +661,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
     def step(self, t: float, q, dq, q_m1, dq_m1, q_m2, dq_m2) -> LawOutput:
         """One sample at time t [s]; states (..., n) with any leading batch axes."""
         t = float(t)
-        X = _states(q, dq, q_m1, dq_m1, q_m2, dq_m2)
+        X = X_measured = _states(q, dq, q_m1, dq_m1, q_m2, dq_m2)
         aw = self.anti_windup
         if aw is not None:
             X = aw.recovered(X)                   # x + xi (core/anti_windup.py)
@@ -656,7 +672,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if self._xI is not None and self._xI[2] is None:
             self._xI = (self._xI[0], t, law_out.e_L)
         if aw is not None:                        # the limit, and e_L of the measured x
-            aw.command(t - self._t0, law_out)
+            aw.command(t, X_measured, law_out)
         return law_out
 
     def _advance(self, t: float, X: np.ndarray) -> None:

@@ -755,6 +755,30 @@ def paper_step(t, X, conv, smooth, c, traj, act, g_U, gains, out, out_rho):
 _WARM = []
 
 
+@njit(cache=True)
+def actuator_rule(X, X1, u, inv_dt, coef, spread0, broken):
+    """The rule of :mod:`rlfj_control.core.actuator_check` over one sample period, for every
+    actuator of every run: X, X1 (6, B, n) the states at its end and start, u (2, B, n) the
+    command held over it, inv_dt 1 / its length; coef (8, 2, n) = J_hat, B_hat, Gamma,
+    K_bar_hat, 1 / Gamma, and the weights of |A|, |Bt|, |C|; spread0 = T_m_bound + margin [N m].
+    Writes broken (2, B, n); returns whether any is."""
+    found = False
+    for i in range(2):
+        for b in range(X.shape[1]):
+            for j in range(X.shape[2]):
+                w, w1 = X[3 + 2 * i, b, j], X1[3 + 2 * i, b, j]
+                tau = coef[3, i, j] * (X[2 + 2 * i, b, j] - X[0, b, j] * coef[4, i, j])
+                tau1 = coef[3, i, j] * (X1[2 + 2 * i, b, j] - X1[0, b, j] * coef[4, i, j])
+                A = coef[0, i, j] * (w - w1) * inv_dt
+                Bt = coef[1, i, j] * 0.5 * (w + w1)
+                C = coef[2, i, j] * 0.5 * (tau + tau1)
+                spread = (coef[5, i, j] * abs(A) + coef[6, i, j] * abs(Bt)
+                          + coef[7, i, j] * abs(C) + spread0)
+                broken[i, b, j] = abs(u[i, b, j] - (A + Bt + C)) > spread
+                found = found or broken[i, b, j]
+    return found
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) every entry point with the argument types the laws
     pass: about 30 s the first time on the 2-core machine of the README, 0.4 s to load once
@@ -780,6 +804,8 @@ def warm_up() -> None:
     reference(np.zeros(1), np.ones((5, n)), True, 0.0, 1.0, np.zeros((4, n)), False,
               np.zeros(3), np.zeros((3, 4)))
     plan_segments(np.zeros(3), np.zeros((3, 4)), np.zeros(1))
+    actuator_rule(np.ones((6, 1, n)), np.ones((6, 1, n)), np.ones((2, 1, n)), 1.0,
+                  np.ones((8, 2, n)), 0.1, np.zeros((2, 1, n), np.bool_))
     c = np.ones(N_PAPER_CONSTS)
     paper_step(0.0, np.ones((6, 1, n)), SIN, True, c, np.ones((5, n)), np.ones((4, 2, n)),
                np.ones(n), np.ones((1, 11)), np.empty((1, N_OUT, n)), np.empty((1, 6)))

@@ -320,13 +320,14 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Largest |u_m1|, |u_m2| the controller commands (the actuators\' rating); larger '
               'commands are clipped, also for an actuator that failed unnoticed; 0: no clip.',
               minimum=0.0, length='actuators'),
-    ParamSpec('anti_windup_s', 'double', 0.0, 's',
+    ParamSpec('anti_windup', 'bool', False, '-',
               "'model'/'corrected' mode: model-recovery anti-windup at the command limit "
-              '(core/anti_windup.py): for this long after the law starts, the torque the limit '
-              'takes away drives a copy of the nominal model, whose state the law is fed on top '
-              'of the measured one, so that its errors do not wind up; 0: none.', minimum=0.0,
-              extra_rule='> 0 needs command_limit_Nm > 0 for both actuators',
-              needs=lambda v, p: v == 0.0 or all(x > 0.0 for x in p['command_limit_Nm'])),
+              '(core/anti_windup.py): the torque the limit takes away drives a copy of the '
+              'model (with the heaviest link of the box), whose state the law is fed on top of '
+              'the measured one, so that its errors do not wind up; an actuator found not '
+              'delivering its command (core/actuator_check.py) adds no deficit.',
+              extra_rule='true needs command_limit_Nm > 0 for both actuators',
+              needs=lambda v, p: not v or all(x > 0.0 for x in p['command_limit_Nm'])),
     ParamSpec('change_fade_s', 'double', 0.1, 's',
               'Bumpless run-time parameter change: the step the new parameters make in u_m at '
               'the sample of the change fades out over this time (core/transfer.py); 0: the '

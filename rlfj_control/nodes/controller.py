@@ -26,7 +26,9 @@ the watchdog holds zero torque, WARN while rejections are recent or before the f
 and the time one step of the law takes in this process (p50, p99, max, in us), to hold against
 the sample period on the machine the controller runs on (the exit line gives the same). When
 that p99 exceeds half the period (after LAW_COST_SAMPLES steps) the node says so in its log,
-once a minute at most: a realtime loop at that rate cannot keep up on this machine.
+once a minute at most: a realtime loop at that rate cannot keep up on this machine. With
+``anti_windup``, an actuator that the law's actuator check (rlfj_control.core.actuator_check)
+finds not delivering its command is logged once and named on /diagnostics (WARN).
 """
 from __future__ import annotations
 
@@ -106,6 +108,8 @@ class ControllerNode(Node):
         self.joints = list(p['joints'])
         self.motors = wire.motor_names(self.joints)
         self.law = make_law(p, previous=previous)
+        if previous is None or not getattr(self.law, 'continues_run', False):
+            self._failures_logged = set()   # (actuator, joint) logged as not delivering
         self.law_time = LatencyHistogram(bin_s=1e-6, max_s=0.01)   # one step of this law [s]
         if self.watchdog is None:
             self.watchdog = Watchdog(p['watchdog_s'])
@@ -235,6 +239,7 @@ class ControllerNode(Node):
             self.get_logger().error(f'the law gave a non-finite command at {wire.seconds_text(ns)}:'
                                     ' commanding zero torque', throttle_duration_sec=1.0)
             out.u_m = (np.zeros(len(self.joints)), np.zeros(len(self.joints)))
+        self.note_failures(out.u_m)
         cmd = MotorCommand()
         set_stamp(cmd.header.stamp, ns)
         cmd.joint_names = self.joints
@@ -319,6 +324,8 @@ class ControllerNode(Node):
             level, message = WARN, 'waiting for the first state sample'
         elif self.rejections.recent(now, RECENT_S):
             level, message = WARN, f'rejecting state messages ({self.rejected} so far)'
+        elif failures := self.law.actuator_failures():
+            level, message = WARN, '; '.join(self.failure_text(*f) for f in failures)
         else:
             level, message = OK, 'controlling'
         values = {
@@ -331,9 +338,23 @@ class ControllerNode(Node):
             'watchdog_trips': wd.trips, 'zero_commands': self.zero_commands,
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
+            'actuators_not_delivering': len(self.law.actuator_failures()),
             **{f'law_step_{k}_us': v for k, v in self.law_step_us().items()},
         }
         return diagnostic_status('controller', level, message, values)
+
+    def failure_text(self, actuator: int, joint: int, t: float) -> str:
+        return (f'actuator {actuator} of {self.joints[joint]} does not deliver its command '
+                f'(since t = {t:.3f} s): its deficits no longer drive the anti-windup')
+
+    def note_failures(self, sent) -> None:
+        """Tell the law the command as sent (after a fade or a zero command), and log each
+        actuator its check has found failed, once."""
+        self.law.sent(sent)
+        for f in self.law.actuator_failures():
+            if f[:2] not in self._failures_logged:
+                self._failures_logged.add(f[:2])
+                self.get_logger().warn(self.failure_text(*f))
 
     def law_step_us(self) -> dict[str, float]:
         """p50, p99 and max of one law step in this process so far [us] (nan before any)."""
