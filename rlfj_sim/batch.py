@@ -108,7 +108,8 @@ class Figures:
     """The figures of :func:`rlfj_sim.check_issue3.run_figures`, accumulated per sample over a
     batch (each an array of the batch shape): max |e_L| over [1, 10] s and [4, 10] s (inf for a
     run that is not finite), RMS u_m1 over [4, 10] s, total variation of each applied u_mi
-    over [1, 10] s per second (/ 9 s), last time at the torque limit, and the number of samples
+    over [1, 10] s per second (/ 9 s), the largest applied |u_mi| over [1, 10] s, last time at
+    the torque limit, and the number of samples
     at the limit from ``LIMIT_FROM_S`` on (issue 3: none after 0.5 s). Torques are the applied
     ones (clipped, zero while failed), as in run_figures."""
 
@@ -122,6 +123,7 @@ class Figures:
         self.max_e_4_10 = np.zeros(shape)
         self.max_e = np.zeros(shape)
         self.tv = np.zeros(shape + (2,))
+        self.max_u_1_10 = np.zeros(shape)
         self.sq_um1_4_10 = np.zeros(shape)
         self.count_4_10 = 0
         self.last_at_limit = np.full(shape, -math.inf)
@@ -147,6 +149,7 @@ class Figures:
             if self._prev is not None:
                 self.tv += np.sum(np.abs(applied - self._prev), axis=-1)
             self._prev = applied
+            np.fmax(self.max_u_1_10, np.max(np.abs(applied), axis=(-1, -2)), out=self.max_u_1_10)
         else:
             self._prev = None
         if 4.0 - tol <= t <= 10.0 + tol:
@@ -174,6 +177,7 @@ class Figures:
             'rms_um1_4_10': rms,
             'tv_um1_per_s': self.tv[..., 0] / 9.0,
             'tv_um2_per_s': self.tv[..., 1] / 9.0,
+            'max_u_1_10': finite_or_inf(self.max_u_1_10),
             'last_at_limit_s': self.last_at_limit,
             'samples_at_limit_after_0.5s': self.at_limit,
         }

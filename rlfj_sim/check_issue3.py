@@ -59,7 +59,8 @@ def _win(t, a, b):
 
 def run_figures(trace: Trace, limit, model) -> dict[str, float]:
     """max |e_L| windows, RMS u_m1 over [4, 10], RMS tau_i over [1, 3], total variation of
-    each u_m over [1, 10] per second, last time at the torque limit. Torques are the applied
+    each u_m over [1, 10] per second, the largest |u_m| over [1, 10], last time at the torque
+    limit. Torques are the applied
     ones (the command clipped to the limit, zero while an actuator is failed): the command of a
     failed actuator, which the controller is not told about, drives nothing."""
     t = trace.t
@@ -88,6 +89,7 @@ def run_figures(trace: Trace, limit, model) -> dict[str, float]:
                                                                  1e-300),
         'tv_um1_per_s': tv[0],
         'tv_um2_per_s': tv[1],
+        'max_u_1_10': float(np.max(np.abs(cmd[w]))) if finite else math.inf,
         'last_at_limit_s': last_limit,
     }
 
@@ -199,6 +201,7 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
                    workers: int, verbose: bool = True, true_model: bool = False,
                    limit: bool = True, bound: bool = False) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
+    rating = max(pp['torque_limit_Nm'])
     if not limit:
         pp, cp = without_torque_limit(pp, cp)
     box = Box.from_params(cp)
@@ -224,6 +227,12 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     if true_model and len(good) < len(results):
         print(f"  {true_model_split(cp, [p for p in plants if p[0] not in good], workers)}")
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
+    if not limit:           # bounded errors need not mean torques an actuator can give
+        big = max(results, key=lambda r: max(r[1]['max_u_1_10'], r[2]['max_u_1_10']))
+        beyond = sum(max(r[1]['max_u_1_10'], r[2]['max_u_1_10']) > rating for r in results)
+        print(f'  commands beyond the {rating:g} N m rating over [1, 10] s: {beyond} of '
+              f'{len(results)} plants; the largest {max(big[1]["max_u_1_10"], big[2]["max_u_1_10"]):.4g}'
+              f' N m ({big[0]})')
     if div and limit:
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
     if bound and len(good) < len(results):

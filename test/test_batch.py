@@ -73,7 +73,7 @@ def test_streamed_figures_equal_the_figures_of_the_recorded_runs():
             trace = simulate(pp1, cp1, faults)
             ref = run_figures(trace, pp1['torque_limit_Nm'], model_from_params(pp1))
             for key in ('max_e_1_10', 'max_e_4_10', 'max_e', 'rms_um1_4_10', 'tv_um1_per_s',
-                        'tv_um2_per_s', 'last_at_limit_s'):
+                        'tv_um2_per_s', 'max_u_1_10', 'last_at_limit_s'):
                 assert figs[key][c, p] == pytest.approx(ref[key], rel=1e-9, abs=1e-12), key
             # the same figures from a recorded trace (what tune computes from a ROS bag)
             replay = figures_of_trace(trace, pp1['torque_limit_Nm'])
