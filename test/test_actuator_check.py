@@ -93,3 +93,21 @@ def test_a_pause_in_the_samples_is_not_tested_and_a_resent_command_is():
     check.resend(np.zeros((2, 1)))                    # what was actually sent: 0 N m
     check.update(2 * MAX_PERIOD_S + 1e-3, X.copy(), np.zeros((2, 1)))
     assert check.failed is not None and not check.failed.any()
+
+
+def test_a_restored_actuator_counts_as_delivering_again():
+    """Nominal plant, actuator 2 failing at 3 s and restored at 3.5 s (the plant's
+    /restore_actuator): found failed after 3 s, delivering again within 0.1 s of 3.5 s, and
+    actuator 1 never taken for failed."""
+    from rlfj_sim.plant import FaultAction
+    plant, law, steps = setup(dict(PP, duration_s=4.0), CP)
+    plant.request_fault(FaultAction(3.0, 0, 2, True))
+    plant.request_fault(FaultAction(3.5, 0, 2, False))
+    seen = []
+    lockstep(plant, law, steps, lambda k, p, out: seen.append(
+        (p.t, bool(law.anti_windup.check.failed is not None
+                   and law.anti_windup.check.failed[1, 0]))))
+    failed_times = [t for t, f in seen if f]
+    assert failed_times and 3.0 < failed_times[0] <= 3.1
+    assert 3.5 < failed_times[-1] <= 3.6
+    assert not law.anti_windup.check.failed.any()

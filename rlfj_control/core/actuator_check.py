@@ -19,10 +19,12 @@ terms A = J_hat a, Bt = B_hat b, C = Gamma tau_hat (tau_hat of the nominal K) th
     |u_i - (A + Bt + C)| <= u_J |A| + u_B |Bt| + u_K |C| + T_m_bound + margin.
 
 The margin covers the trapezoid averages (MARGIN_NM + MARGIN_REL (|A| + |Bt| + |C|)). An
-actuator that breaks this rule for ``hold_s`` without a break is taken as failed, from then on
-(latched until the law starts anew): no plant of the box could have answered its command so.
-The test never uses the law's own gains; a failed actuator whose command stays within the
-spread its rotor's free motion allows is not seen (it then also has no deficit to confuse).
+actuator that breaks this rule for ``hold_s`` without a break is taken as failed: no plant of
+the box could have answered its command so. The same test with u_i = 0, broken for ``hold_s``,
+says that the rotor is driven, and a failed actuator whose rotor is driven again counts as
+delivering again (an actuator restored). The test never uses the law's own gains; a failed
+actuator whose command stays within the spread its rotor's free motion allows is not seen (it
+then also has no deficit to confuse).
 """
 from __future__ import annotations
 
@@ -67,14 +69,17 @@ class ActuatorCheck:
         self.hold_s = float(hold_s)
         self._prev = None       # (t, X (6, B, n), sent (2, B, n)) of the last sample
         self._since = None      # (2, ..., n): when the rule was last kept [s]
-        self._broken = None     # (2, B, n) bool: the last period's verdict (kernel output)
+        self._idle_since = None  # (2, ..., n): when 'no torque' last explained the rotor [s]
+        self._broken = None     # (2, B, n) bool: the last period's verdicts (kernel output)
+        self._driven = None
         self.failed = None      # (2, ..., n) bool once a sample period has been tested
         self.failed_at = None   # (2, ..., n) [s]: when it counted as failed (nan: it did not)
 
     def take_state(self, other: 'ActuatorCheck') -> None:
         """Continue ``other``'s test (a run-time parameter change, law.continue_from): what it
         found failed stays failed."""
-        self._prev, self._since, self._broken = other._prev, other._since, other._broken
+        self._prev, self._since, self._idle_since = other._prev, other._since, other._idle_since
+        self._broken, self._driven = other._broken, other._driven
         self.failed, self.failed_at = other.failed, other.failed_at
 
     def resend(self, sent: np.ndarray) -> None:
@@ -103,31 +108,38 @@ class ActuatorCheck:
         if t - t1 > MAX_PERIOD_S:
             if self._since is not None:
                 self._since = np.full(self._since.shape, t)
+                self._idle_since = np.full(self._since.shape, t)
             return self.failed
         if self._broken is None:
             self._broken = np.zeros(u.shape, np.bool_)
+            self._driven = np.zeros(u.shape, np.bool_)
         shape = sent.shape
-        if not kernel.actuator_rule(self._prev[1], X1, u, 1.0 / (t - t1), self._coef,
-                                    self._spread0, self._broken):
-            if self.failed is None:
-                self._start(shape, t)
-            else:
-                self._since.fill(t)
-            return self.failed
-        broken = self._broken.reshape(shape)
+        found = kernel.actuator_rule(self._prev[1], X1, u, 1.0 / (t - t1), self._coef,
+                                     self._spread0, self._broken, self._driven)
         if self.failed is None:
-            self._start(shape, t1)
-        self._since = np.where(broken, self._since, t)
-        new = ~self.failed & broken & (t - self._since >= self.hold_s)
-        if new.any():
-            self.failed_at = np.where(new, t, self.failed_at)
-            self.failed = self.failed | new
+            self.failed = np.zeros(shape, bool)
+            self.failed_at = np.full(shape, np.nan)
+            self._since = np.full(shape, t1)
+            self._idle_since = np.full(shape, t1)
+        if found & 1:
+            broken = self._broken.reshape(shape)
+            self._since = np.where(broken, self._since, t)
+            new = ~self.failed & broken & (t - self._since >= self.hold_s)
+            if new.any():
+                self.failed_at = np.where(new, t, self.failed_at)
+                self.failed = self.failed | new
+        else:
+            self._since.fill(t)
+        if found & 2:
+            driven = self._driven.reshape(shape)
+            self._idle_since = np.where(driven, self._idle_since, t)
+            back = self.failed & driven & (t - self._idle_since >= self.hold_s)
+            if back.any():
+                self.failed = self.failed & ~back
+                self.failed_at = np.where(back, np.nan, self.failed_at)
+        else:
+            self._idle_since.fill(t)
         return self.failed
-
-    def _start(self, shape: tuple, since: float) -> None:
-        self.failed = np.zeros(shape, bool)
-        self.failed_at = np.full(shape, np.nan)
-        self._since = np.full(shape, since)
 
 
 def _flat(a: np.ndarray, n: int) -> np.ndarray:

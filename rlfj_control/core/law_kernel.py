@@ -756,13 +756,14 @@ _WARM = []
 
 
 @njit(cache=True)
-def actuator_rule(X, X1, u, inv_dt, coef, spread0, broken):
+def actuator_rule(X, X1, u, inv_dt, coef, spread0, broken, driven):
     """The rule of :mod:`rlfj_control.core.actuator_check` over one sample period, for every
     actuator of every run: X, X1 (6, B, n) the states at its end and start, u (2, B, n) the
     command held over it, inv_dt 1 / its length; coef (8, 2, n) = J_hat, B_hat, Gamma,
     K_bar_hat, 1 / Gamma, and the weights of |A|, |Bt|, |C|; spread0 = T_m_bound + margin [N m].
-    Writes broken (2, B, n); returns whether any is."""
-    found = False
+    Writes broken (2, B, n): the command is not what the rotor got; driven (2, B, n): no torque
+    at all is not either. Returns 1 if any is broken + 2 if any is driven."""
+    found = 0
     for i in range(2):
         for b in range(X.shape[1]):
             for j in range(X.shape[2]):
@@ -775,7 +776,8 @@ def actuator_rule(X, X1, u, inv_dt, coef, spread0, broken):
                 spread = (coef[5, i, j] * abs(A) + coef[6, i, j] * abs(Bt)
                           + coef[7, i, j] * abs(C) + spread0)
                 broken[i, b, j] = abs(u[i, b, j] - (A + Bt + C)) > spread
-                found = found or broken[i, b, j]
+                driven[i, b, j] = abs(A + Bt + C) > spread
+                found |= (1 if broken[i, b, j] else 0) | (2 if driven[i, b, j] else 0)
     return found
 
 
@@ -805,7 +807,8 @@ def warm_up() -> None:
               np.zeros(3), np.zeros((3, 4)))
     plan_segments(np.zeros(3), np.zeros((3, 4)), np.zeros(1))
     actuator_rule(np.ones((6, 1, n)), np.ones((6, 1, n)), np.ones((2, 1, n)), 1.0,
-                  np.ones((8, 2, n)), 0.1, np.zeros((2, 1, n), np.bool_))
+                  np.ones((8, 2, n)), 0.1, np.zeros((2, 1, n), np.bool_),
+                  np.zeros((2, 1, n), np.bool_))
     c = np.ones(N_PAPER_CONSTS)
     paper_step(0.0, np.ones((6, 1, n)), SIN, True, c, np.ones((5, n)), np.ones((4, 2, n)),
                np.ones(n), np.ones((1, 11)), np.empty((1, N_OUT, n)), np.empty((1, 6)))

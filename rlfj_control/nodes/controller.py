@@ -28,7 +28,8 @@ the sample period on the machine the controller runs on (the exit line gives the
 that p99 exceeds half the period (after LAW_COST_SAMPLES steps) the node says so in its log,
 once a minute at most: a realtime loop at that rate cannot keep up on this machine. With
 ``anti_windup``, an actuator that the law's actuator check (rlfj_control.core.actuator_check)
-finds not delivering its command is logged once and named on /diagnostics (WARN).
+finds not delivering its command is logged once and named on /diagnostics (WARN), and
+logged again when it delivers again (restored).
 """
 from __future__ import annotations
 
@@ -349,12 +350,17 @@ class ControllerNode(Node):
 
     def note_failures(self, sent) -> None:
         """Tell the law the command as sent (after a fade or a zero command), and log each
-        actuator its check has found failed, once."""
+        actuator its check finds failed, and each that delivers again, once per change."""
         self.law.sent(sent)
-        for f in self.law.actuator_failures():
+        found = self.law.actuator_failures()
+        now = {f[:2] for f in found}
+        for f in found:
             if f[:2] not in self._failures_logged:
-                self._failures_logged.add(f[:2])
                 self.get_logger().warn(self.failure_text(*f))
+        for actuator, joint in sorted(self._failures_logged - now):
+            self.get_logger().info(f'actuator {actuator} of {self.joints[joint]} delivers its '
+                                   'command again: its deficits drive the anti-windup again')
+        self._failures_logged = now
 
     def law_step_us(self) -> dict[str, float]:
         """p50, p99 and max of one law step in this process so far [us] (nan before any)."""
