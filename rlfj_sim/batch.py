@@ -109,9 +109,9 @@ class Figures:
     batch (each an array of the batch shape): max |e_L| over [1, 10] s and [4, 10] s (inf for a
     run that is not finite), RMS u_m1 over [4, 10] s, total variation of each applied u_mi
     over [1, 10] s per second (/ 9 s), the largest applied |u_mi| over [1, 10] s, last time at
-    the torque limit, and the number of samples
-    at the limit from ``LIMIT_FROM_S`` on (issue 3: none after 0.5 s). Torques are the applied
-    ones (clipped, zero while failed), as in run_figures."""
+    the torque limit, and the number of samples at the limit from ``LIMIT_FROM_S`` on (issue 3:
+    none after 0.5 s). Torques are the applied ones (clipped, zero while failed), as in
+    run_figures."""
 
     LIMIT_FROM_S = 0.5
     TOL = 1e-9              # window edges, as run_figures

@@ -60,9 +60,9 @@ def _win(t, a, b):
 def run_figures(trace: Trace, limit, model) -> dict[str, float]:
     """max |e_L| windows, RMS u_m1 over [4, 10], RMS tau_i over [1, 3], total variation of
     each u_m over [1, 10] per second, the largest |u_m| over [1, 10], last time at the torque
-    limit. Torques are the applied
-    ones (the command clipped to the limit, zero while an actuator is failed): the command of a
-    failed actuator, which the controller is not told about, drives nothing."""
+    limit. Torques are the applied ones (the command clipped to the limit, zero while an
+    actuator is failed): the command of a failed actuator, which the controller is not told
+    about, drives nothing."""
     t = trace.t
     e = np.abs(trace.e_L)
     finite = np.all(np.isfinite(trace.x)) and np.all(np.isfinite(trace.command))

@@ -232,6 +232,7 @@ class ControllerNode(Node):
         out = self.law.step(from_ns(ns), q, dq, *motors)
         if self.fade is not None:              # bumpless: the change's step faded out
             out = self.fade.apply(from_ns(ns), (q, dq, *motors), out)
+            self.law.sent(out.u_m)             # the actuator check tests what was sent
             if self.fade.done:
                 self.fade = None
         self.law_time.add(time.perf_counter() - started)
@@ -240,7 +241,8 @@ class ControllerNode(Node):
             self.get_logger().error(f'the law gave a non-finite command at {wire.seconds_text(ns)}:'
                                     ' commanding zero torque', throttle_duration_sec=1.0)
             out.u_m = (np.zeros(len(self.joints)), np.zeros(len(self.joints)))
-        self.note_failures(out.u_m)
+            self.law.sent(out.u_m)
+        self.note_failures()
         cmd = MotorCommand()
         set_stamp(cmd.header.stamp, ns)
         cmd.joint_names = self.joints
@@ -316,6 +318,7 @@ class ControllerNode(Node):
     def diagnostics(self, now: float):
         """The node's DiagnosticStatus: level, message and the counters."""
         wd = self.watchdog
+        failures = self.law.actuator_failures()
         if wd.tripped and self.source_gone:
             level, message = WARN, f'no state source: no publisher of {wire.JOINT_STATES}'
         elif wd.tripped:
@@ -325,7 +328,7 @@ class ControllerNode(Node):
             level, message = WARN, 'waiting for the first state sample'
         elif self.rejections.recent(now, RECENT_S):
             level, message = WARN, f'rejecting state messages ({self.rejected} so far)'
-        elif failures := self.law.actuator_failures():
+        elif failures:
             level, message = WARN, '; '.join(self.failure_text(*f) for f in failures)
         else:
             level, message = OK, 'controlling'
@@ -339,7 +342,7 @@ class ControllerNode(Node):
             'watchdog_trips': wd.trips, 'zero_commands': self.zero_commands,
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
-            'actuators_not_delivering': len(self.law.actuator_failures()),
+            'actuators_not_delivering': len(failures),
             **{f'law_step_{k}_us': v for k, v in self.law_step_us().items()},
         }
         return diagnostic_status('controller', level, message, values)
@@ -348,10 +351,9 @@ class ControllerNode(Node):
         return (f'actuator {actuator} of {self.joints[joint]} does not deliver its command '
                 f'(since t = {t:.3f} s): its deficits no longer drive the anti-windup')
 
-    def note_failures(self, sent) -> None:
-        """Tell the law the command as sent (after a fade or a zero command), and log each
-        actuator its check finds failed, and each that delivers again, once per change."""
-        self.law.sent(sent)
+    def note_failures(self) -> None:
+        """Log each actuator the law's check finds failed, and each that delivers again,
+        once per change."""
         found = self.law.actuator_failures()
         now = {f[:2] for f in found}
         for f in found:
