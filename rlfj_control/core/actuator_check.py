@@ -79,7 +79,6 @@ class ActuatorCheck:
         """Continue ``other``'s test (a run-time parameter change, law.continue_from): what it
         found failed stays failed."""
         self._prev, self._since, self._idle_since = other._prev, other._since, other._idle_since
-        self._broken, self._driven = other._broken, other._driven
         self.failed, self.failed_at = other.failed, other.failed_at
 
     def resend(self, sent: np.ndarray) -> None:
@@ -121,25 +120,26 @@ class ActuatorCheck:
             self.failed_at = np.full(shape, np.nan)
             self._since = np.full(shape, t1)
             self._idle_since = np.full(shape, t1)
-        if found & 1:
-            broken = self._broken.reshape(shape)
-            self._since = np.where(broken, self._since, t)
-            new = ~self.failed & broken & (t - self._since >= self.hold_s)
-            if new.any():
-                self.failed_at = np.where(new, t, self.failed_at)
-                self.failed = self.failed | new
-        else:
-            self._since.fill(t)
-        if found & 2:
-            driven = self._driven.reshape(shape)
-            self._idle_since = np.where(driven, self._idle_since, t)
-            back = self.failed & driven & (t - self._idle_since >= self.hold_s)
-            if back.any():
-                self.failed = self.failed & ~back
-                self.failed_at = np.where(back, np.nan, self.failed_at)
-        else:
-            self._idle_since.fill(t)
+        self._since, held = self._held(found & 1, self._broken, self._since, t, shape)
+        if held is not None and (new := held & ~self.failed).any():   # the rule broken: failed
+            self.failed_at = np.where(new, t, self.failed_at)
+            self.failed = self.failed | new
+        self._idle_since, held = self._held(found & 2, self._driven, self._idle_since, t, shape)
+        if held is not None and (back := held & self.failed).any():   # 'no torque' broken too
+            self.failed = self.failed & ~back                         # restored
+            self.failed_at = np.where(back, np.nan, self.failed_at)
         return self.failed
+
+    def _held(self, any_flag: int, flags: np.ndarray, since: np.ndarray, t: float,
+              shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(when each of ``flags`` (kernel output) was last false, whether it has now been true
+        for hold_s, or None when none is true); ``any_flag``: the kernel said some is true."""
+        if not any_flag:
+            since.fill(t)
+            return since, None
+        flags = flags.reshape(shape)
+        since = np.where(flags, since, t)
+        return since, flags & (t - since >= self.hold_s)
 
 
 def _flat(a: np.ndarray, n: int) -> np.ndarray:

@@ -86,7 +86,7 @@ def linearised_model(model, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
-def _pair(u_m) -> np.ndarray:
+def command_pair(u_m) -> np.ndarray:
     """The command pair (u_1, u_2) as one array (2, ..., n)."""
     try:
         return np.array(u_m, float)
@@ -163,7 +163,7 @@ class ModelRecoveryAntiWindup:
         sent: u = sat(u_c + K xi); advance xi by one period with the deficit of the actuators
         that deliver; e_L, de_L back to the measured ones. ``t`` [s], ``X`` (6, ..., n): the
         sample's time and measured states (for ``check``)."""
-        pair = _pair(out.u_m)                                            # (2, ..., n)
+        pair = command_pair(out.u_m)                                            # (2, ..., n)
         if self.xi is None and not (np.abs(pair) > self.rating.reshape(
                 (2,) + (1,) * (pair.ndim - 1))).any():
             self._checked(t, X, pair)      # within the limit, xi = 0: the law's output as it is
@@ -186,7 +186,7 @@ class ModelRecoveryAntiWindup:
             self.xi = xi + (_apply(Bd, delta) if counting else 0.0)
         shape = np.shape(out.u_m[0])
         out.u_m = tuple(sent[..., i * self.n:(i + 1) * self.n].reshape(shape) for i in (0, 1))
-        self._checked(t, X, _pair(out.u_m))
+        self._checked(t, X, command_pair(out.u_m))
 
     def _checked(self, t: float, X: np.ndarray, sent: np.ndarray) -> None:
         if self.check is not None:

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import bounds as bnd
 from .actuator_check import ActuatorCheck
-from .anti_windup import ModelRecoveryAntiWindup, recovery_model
+from .anti_windup import ModelRecoveryAntiWindup, command_pair, recovery_model
 from .model import model_from_params
 from . import law_kernel as kernel
 from .startup import SnapPlan
@@ -140,7 +140,7 @@ class _CommandLimit:
         tests its actuators (the anti-windup's check) tests the next period against it."""
         aw = getattr(self, 'anti_windup', None)
         if aw is not None and aw.check is not None:
-            aw.check.resend(np.stack(np.broadcast_arrays(*u_m)))     # (2, ..., n)
+            aw.check.resend(command_pair(u_m))
 
     def actuator_failures(self) -> list[tuple[int, int, float]]:
         """(actuator 1 or 2, joint index, t [s]) of each actuator the anti-windup's check
