@@ -3,17 +3,20 @@
 # residual fed forward at the link level, the start-up planned at the second sample from the
 # measured acceleration), a low link-level slope S_L = d u_L / d dq = (k_L gamma_2 + 2 cap_L) /
 # k_bar_TL = (3 x 1.6875 + 2 x 0.5) / 10 = 0.61 rad per rad/s (tuned.yaml: 28.6), alpha 40 /s,
-# inner gains 30 / 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 130 /s, the stiffness
-# that carries a failed actuator's share), and a start-up plan of 1.3 s whose snap profile an LP
-# chose over the box (startup_shape snap, the default startup_snap of
-# rlfj_control.tuning.startup_plan). The link gains keep the link loop stable over the whole
-# box: with the earlier k_L 5, cap 1, alpha 25, k_I_L 300 the 32 heaviest-link corners diverged
-# even without any torque limit, now none does (docs/design.md section 4, "The link loop").
-# 229 of check_issue3's 276 plants pass and none diverges, with the model-recovery anti-windup
-# of anti_windup and its actuator check (without it 227 pass and 39 diverge, all through the
-# torque limit); the worst plant stays within 0.51 rad, random#15 within 0.095 rad.
+# inner gains k_eta 45, k_pi 30 and u_L += k_I_L int e_L dt after the start-up (k_I_L 130 /s),
+# and a start-up plan of 1.3 s whose snap profile an LP chose over the box (startup_shape snap,
+# the default startup_snap of rlfj_control.tuning.startup_plan). The link gains keep the link
+# loop stable over the whole box: with the earlier k_L 5, cap 1, alpha 25, k_I_L 300 the 32
+# heaviest-link corners diverged even without any torque limit, now none does; k_eta 45 (was 30)
+# removes the 2.1 Hz mode that grew without the limit on the heavy corners with soft springs
+# (docs/design.md section 4). The model-recovery anti-windup of anti_windup keeps every run
+# bounded, and once its actuator check finds an actuator failed, the other takes its share of
+# u_L (3.7) over failure_share_s = 1.5 s.
+# check_issue3: 231 of the 276 plants meet every robustness figure and none diverges; the worst
+# plant stays within 0.48 rad (both actuators) and 0.60 rad (after the failure), random#15
+# within 0.074 and 0.010 rad. Without any torque limit 268 of 276 meet them.
 # Nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01 rad after 1 s) and
-# 1.1e-2 rad over [4, 10] s after actuator 2 fails, against tuned.yaml's 1.1e-4 and 2.6e-3.
+# 3.7e-3 rad over [4, 10] s after actuator 2 fails, against tuned.yaml's 1.1e-4 and 2.6e-3.
 # Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
 # length, J_i, B_i, K_i). Figures: python -m rlfj_sim.check_issue3 --robust-config config/robust.yaml
 /**:
@@ -58,9 +61,10 @@ controller:
     rate_hz: 1000.0
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     anti_windup: true              # deficits at that limit drive the model-recovery anti-windup
+    failure_share_s: 1.5           # a failed actuator's share of u_L (3.7) moves to the other over 1.5 s
     alpha_per_s: 40.0              # r_L = alpha e_L + de_L (3.2) [1/s]
     k_L: 3.0                       # link slope S_L = (k_L gamma_2 + 2 x 0.5) / 10 = 0.61 rad per rad/s
-    k_eta: [30.0, 30.0]
+    k_eta: [45.0, 45.0]
     k_pi: [30.0, 30.0]
     k_I_L: 130.0                   # u_L += k_I_L int e_L dt after the start-up
     eps_L: 12.0                    # slopes 2 rho_L^2 / eps_L etc. realisable at 1 kHz

@@ -271,10 +271,12 @@ def diverged(both: Mapping, fail: Mapping) -> bool:
 
 
 def without_torque_limit(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
-    """The plant and controller parameters with neither the plant's torque limit (1e9 N m) nor
-    the controller's command clip (0: none), and so no anti-windup (nothing to recover from)."""
+    """The plant and controller parameters with neither the plant's torque limit nor the
+    controller's command clip (both 1e9 N m, which no command reaches): the anti-windup never
+    counts a deficit (nothing to recover from, its output is the plain law's), but its actuator
+    check still finds the failed actuator, and the shares of failure_share_s still move."""
     return (dict(pp, torque_limit_Nm=[1e9] * len(pp['torque_limit_Nm'])),
-            dict(cp, command_limit_Nm=[0.0] * len(cp['command_limit_Nm']), anti_windup=False))
+            dict(cp, command_limit_Nm=[1e9] * len(cp['command_limit_Nm'])))
 
 
 def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:

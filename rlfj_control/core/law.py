@@ -25,6 +25,7 @@ from .actuator_check import ActuatorCheck
 from .anti_windup import ModelRecoveryAntiWindup, command_pair, recovery_model
 from .model import model_from_params
 from . import law_kernel as kernel
+from .shares import ShareSchedule
 from .startup import SnapPlan
 from .trajectory import Sinusoid
 
@@ -443,6 +444,10 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
       order inside the derivative stencils, so u_L_dot and u_eta_dot contain it): the observer
       does not see an actuator failure (the model uses the measured z_2); the integral restores
       the stiffness that carries the lost actuator's share.
+    * ``failure_share_s`` > 0 (with ``anti_windup``, whose actuator check finds a failed
+      actuator): the shares s_i of eta_i = 1/2 s_i u_L - z_i (3.7) move to the actuators left
+      over that time once one is found failed, and back when it delivers again
+      (:mod:`.shares`); s_i = 1 (the paper's split) until then.
 
     Shapes: one sample's states are (..., n) with any leading batch axes (none for one run);
     per-actuator quantities (..., 2, n) (actuator axis before the joint axis); gains of batch
@@ -511,6 +516,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self._gain_arg = {}     # batch shape -> the gains as the kernel takes them
         self._flag_args = {}    # (blend, integral) -> the kernel's flags
         self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup) or None
+        self.shares = None      # ShareSchedule (parameter failure_share_s) or None: s_i = 1
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
@@ -527,6 +533,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                 recovery_model(p), law.trajectory(0.0)[0], 1.0 / p['rate_hz'],
                 p['command_limit_Nm'], ActuatorCheck(law.nominal, bnd.Box.from_params(p),
                                                      p['T_m_bound_Nm']))
+        if p['failure_share_s'] > 0.0:
+            law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
         return law
 
     @classmethod
@@ -573,6 +581,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             setattr(self, name, getattr(previous, name))
         if self.anti_windup is not None and previous.anti_windup is not None:
             self.anti_windup.take_state(previous.anti_windup)
+        if self.shares is not None and previous.shares is not None:
+            self.shares.take_state(previous.shares)
         self.continues_run = True
         return True
 
@@ -673,6 +683,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self._xI = (self._xI[0], t, law_out.e_L)
         if aw is not None:                        # the limit, and e_L of the measured x
             aw.command(t, X_measured, law_out)
+            if self.shares is not None and aw.check.failed is not None:
+                self.shares.retarget(t, aw.check.failed)      # from the next sample on
         return law_out
 
     def _advance(self, t: float, X: np.ndarray) -> None:
@@ -733,8 +745,18 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         out = np.empty((B, kernel.N_OUT, n))       # u_m, eta, u_eta, Pi, r_L, u_L, ...
         out_rho = np.empty((B, 6))
         kernel.step(t, X, self._flags(blend), c, lp, traj, two_inv_KT, delta, snap, knots, act,
-                    ju, self._gain_rows(shape), start, x_I, residual, out, out_rho)
+                    ju, self._gain_rows(shape), start, x_I, residual, self._share_arg(t, shape),
+                    out, out_rho)
         return out, out_rho
+
+    def _share_arg(self, t: float, shape: tuple) -> np.ndarray:
+        """The shares of (3.7) at t, their rates and curvatures as the kernel takes them,
+        (B, 6, n) (core/shares.py); the paper's split (1, 1, 0, ...) until one has changed."""
+        if self.shares is None or self.shares.ramp is None:
+            return self._zeros(math.prod(shape))[2]
+        rows = [np.moveaxis(np.broadcast_to(x, (2,) + shape + (self.n,)), 0, -2)
+                for x in self.shares.at(t)]                       # each shape + (2, n)
+        return np.concatenate(rows, axis=-2).reshape((-1, 6, self.n))
 
     def _start_arg(self, shape: tuple) -> np.ndarray:
         """The start-up reference's (e0, de0, a0, j0) as the kernel takes them, (B, 4, n); made
@@ -745,12 +767,15 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         return self._start_rows[1]
 
     def _zeros(self, B: int) -> tuple:
-        """Zero arrays (B, 4, n) and (B, n) for inputs the kernel does not use this sample, made
-        once per batch size (writeable: numba compiles read-only arrays as another
-        signature)."""
+        """Zero arrays (B, 4, n) and (B, n) for inputs the kernel does not use this sample, and
+        the paper's shares (B, 6, n) (1, 1, then zero rates and curvatures), made once per batch
+        size (writeable: numba compiles read-only arrays as another signature)."""
         z = self._zero_arrays.get(B)
         if z is None:
-            z = self._zero_arrays[B] = (np.zeros((B, 4, self.n)), np.zeros((B, self.n)))
+            paper_shares = np.zeros((B, 6, self.n))
+            paper_shares[:, :2] = 1.0
+            z = self._zero_arrays[B] = (np.zeros((B, 4, self.n)), np.zeros((B, self.n)),
+                                        paper_shares)
         return z
 
     @property

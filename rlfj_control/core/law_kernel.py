@@ -517,11 +517,13 @@ def _sq_jacobian(rows, d, tmp):
 
 @njit
 def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, gains,
-           start, x_I, residual, wl, we, uL_all, eta, u_eta, rho_eta, jac_tmp):
+           start, x_I, residual, share, rate, wl, we, uL_all, eta, u_eta, rho_eta, jac_tmp):
     """u_eta (2, n), eta (2, n), rho_eta (2,) (written) and (rho_L, acc_err) (returned) at
     one point (t, q, dq, q_m): (3.7), (3.10) with u_L_dot by central differences along the
-    state velocity (1, dq, ddq_hat), (3.15). u_L and r_L of the point are uL_all[0] and we[7]
-    afterwards; wl, we, uL_all (m, n), jac_tmp (n^2) scratch."""
+    state velocity (1, dq, ddq_hat), (3.15), with the shares s_i (2, n) of the point in (3.7),
+    eta_i = 1/2 s_i u_L - z_i, and their rate (2, n) in its derivative (core/shares.py). u_L and
+    r_L of the point are uL_all[0] and we[7] afterwards; wl, we, uL_all (m, n), jac_tmp (n^2)
+    scratch."""
     kind, conv, jac = flags[0], flags[1], flags[6]
     n = q.size
     h, d, sigma = c[H], c[D], c[SIGMA]
@@ -553,20 +555,23 @@ def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act
         deriv_err = 0.5 * _sq_jacobian(uL_all, d, jac_tmp) * acc_err
     for i in range(2):
         for j in range(n):
-            eta[i, j] = 0.5 * u_L[j] - z[i, j]                                 # (3.7)
+            eta[i, j] = 0.5 * share[i, j] * u_L[j] - z[i, j]                   # (3.7)
         rho_eta[i] = deriv_err + _ns_prod(dKbar[i], r, sigma, tmp)
         gain = _robust_gain(eta[i], rho_eta[i], gains[7 + i], c[S1], sigma, c[ROOT], tmp)
         for j in range(n):                                  # (3.15), v_eta_i = eta_i gain
-            u_eta[i, j] = soft_limit(0.5 * duL[j] + Kbar[i, j] * r[j] + gains[3 + i] * eta[i, j]
+            u_eta[i, j] = soft_limit(0.5 * (share[i, j] * duL[j] + rate[i, j] * u_L[j])
+                                     + Kbar[i, j] * r[j] + gains[3 + i] * eta[i, j]
                                      + eta[i, j] * gain, c[WRL])
     return rho_L, acc_err
 
 
 @njit(cache=True)
 def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gains, start,
-         x_I, residual, out, out_rho):
+         x_I, residual, share, out, out_rho):
     """One sample of ModelDerivativeLaw for B runs: X (6, B, n) = q, dq, q_m1, dq_m1, q_m2,
-    dq_m2; gains (B, 11), start (B, 4, n), x_I, residual (B, n). Writes out (B, N_OUT, n), rows
+    dq_m2; gains (B, 11), start (B, 4, n), x_I, residual (B, n), share (B, 6, n): the shares
+    s_1, s_2 of (3.7) at t, their rates and their curvatures (core/shares.py; 1, 1, 0, 0, 0, 0:
+    the paper's split). Writes out (B, N_OUT, n), rows
     U_M..DE_L: u_m1, u_m2 (clipped to c[LIM], c[LIM + 1] where > 0), eta_1, eta_2, u_eta_1,
     u_eta_2, Pi_1, Pi_2, r_L, u_L, the paper's q_d and dq_d (5.2) at t, e_L = q_d - q and
     de_L = dq_d - dq; out_rho (B, 6): rho_L, rho_eta_1, rho_eta_2, rho_pi_1, rho_pi_2, ||x||
@@ -582,6 +587,7 @@ def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gain
     uL_all, ueta_all = np.empty((m, n)), np.empty((m, 2, n))
     flat = np.empty(max(2 * n, n * n))
     rho_e = np.empty(2)
+    sh, rt = np.empty((2, n)), np.empty((2, n))
     z, dz, qmb, dqmb, tau, ddq_hat, DQ, Qs, QM, du_eta, eta_k, tmp = (
         ws[0:2], ws[2:4], ws[4:6], ws[6:8], ws[8], ws[9], ws[10], ws[11], ws[12:14],
         ws[14:16], ws[16:18], ws[18])
@@ -600,8 +606,14 @@ def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gain
                                 (qmb[i, j] - h * dqmb[i, j] if k == 2 else qmb[i, j]))
             for j in range(n):
                 Qs[j] = qb[j] + s * dqb[j]
+            for i in range(2):      # the shares at t + s: value, rate, curvature (share[b])
+                for j in range(n):
+                    sh[i, j] = share[b, i, j] + s * (share[b, 2 + i, j]
+                                                     + 0.5 * s * share[b, 4 + i, j])
+                    rt[i, j] = share[b, 2 + i, j] + s * share[b, 4 + i, j]
             rhoL, ae = _u_eta(t + s, Qs, DQ, QM, flags, c, lp, traj, two_inv_KT, delta, snap,
-                              knots, act, gains[b], start[b], x_I[b], residual[b], wl, we,
+                              knots, act, gains[b], start[b], x_I[b], residual[b], sh, rt,
+                              wl, we,
                               uL_all, o[ETA:ETA + 2] if k == 0 else eta_k, ueta_all[k], rho_e,
                               flat)
             if k == 0:
@@ -800,7 +812,8 @@ def warm_up() -> None:
     out, out_rho = np.empty((1, N_OUT, n)), np.empty((1, 6))
     step(0.0, np.ones((6, 1, n)), flags, c, lp, np.ones((5, n)), np.ones(n),
          np.ones(2 * n), np.zeros(3), np.zeros((3, 4)), act, np.ones((2, 2)), np.ones((1, 11)),
-         np.zeros((1, 4, n)), np.zeros((1, n)), np.zeros((1, n)), out, out_rho)
+         np.zeros((1, 4, n)), np.zeros((1, n)), np.zeros((1, n)), np.ones((1, 6, n)), out,
+         out_rho)
     acc_hat(SINGLE, SIN, lp, np.ones((2, n)), one.copy(), one.copy(), np.ones((1, 2, n)),
             np.zeros((1, n)))
     reference(np.zeros(1), np.ones((5, n)), True, 0.0, 1.0, np.zeros((4, n)), False,

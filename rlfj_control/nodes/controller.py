@@ -29,7 +29,8 @@ that p99 exceeds half the period (after LAW_COST_SAMPLES steps) the node says so
 once a minute at most: a realtime loop at that rate cannot keep up on this machine. With
 ``anti_windup``, an actuator that the law's actuator check (rlfj_control.core.actuator_check)
 finds not delivering its command is logged once and named on /diagnostics (WARN), and
-logged again when it delivers again (restored).
+logged again when it delivers again (restored); with ``failure_share_s`` the log says that the
+other actuator takes its share of u_L (3.7) over that time.
 """
 from __future__ import annotations
 
@@ -348,8 +349,12 @@ class ControllerNode(Node):
         return diagnostic_status('controller', level, message, values)
 
     def failure_text(self, actuator: int, joint: int, t: float) -> str:
-        return (f'actuator {actuator} of {self.joints[joint]} does not deliver its command '
+        text = (f'actuator {actuator} of {self.joints[joint]} does not deliver its command '
                 f'(since t = {t:.3f} s): its deficits no longer drive the anti-windup')
+        if getattr(self.law, 'shares', None) is not None:
+            text += (f'; actuator {3 - actuator} takes its share of u_L (3.7) over '
+                     f'{self.law.shares.duration:g} s')
+        return text
 
     def note_failures(self) -> None:
         """Log each actuator the law's check finds failed, and each that delivers again,
@@ -361,7 +366,9 @@ class ControllerNode(Node):
                 self.get_logger().warn(self.failure_text(*f))
         for actuator, joint in sorted(self._failures_logged - now):
             self.get_logger().info(f'actuator {actuator} of {self.joints[joint]} delivers its '
-                                   'command again: its deficits drive the anti-windup again')
+                                   'command again: its deficits drive the anti-windup again'
+                                   + ('' if getattr(self.law, 'shares', None) is None else
+                                      ', and it gets its share of u_L back'))
         self._failures_logged = now
 
     def law_step_us(self) -> dict[str, float]:

@@ -1,0 +1,99 @@
+"""The actuators' shares of u_L in (3.7), moved to the ones left when one fails (parameter
+``failure_share_s``).
+
+The paper splits the link's windup demand equally: eta_i = 1/2 u_L - z_i (3.7), so that each
+actuator "is providing approximately its share of the desired control torque" (3.6). With
+shares s_i this is
+
+    eta_i = 1/2 s_i u_L - z_i,        s_1 = s_2 = 1 in the paper,
+
+and (3.6) becomes M r_L' = ... + w_L - 1/2 (s_1 K_bar_1 + s_2 K_bar_2) u_L + sum_i K_bar_i eta_i:
+the link gets the torque (3.15) designed for, 1/2 K_bar_T u_L, as long as
+sum_i s_i K_bar_i = K_bar_T over the actuators that deliver.
+
+Why: when actuator 2 fails (the paper's Section V scenario) its windup no longer follows its
+target, and with s = (1, 1) the link loop gets half its torque per unit of u_L. The corrected
+mode's link observer (law.ModelDerivativeLaw) is incremental: it adds to the torque the model
+sees in the measured windups, K_bar_hat_1 z_1 + K_bar_hat_2 z_2; with z_1 = u_L / 2 and z_2
+not following, that sum is u_L / 2 per u_L, and the observer's integral action turns into a
+leak. Only the link integral k_I_L then carries the lost share, slowly (robust.yaml on the
+nominal plant: 1.1e-2 rad over [4, 10] s). Once :class:`.actuator_check.ActuatorCheck` finds
+actuator k not delivering, the others' shares become
+
+    s_i = K_bar_hat_T / sum_{j delivering} K_bar_hat_j     (2 for the one left of two equal ones),
+
+and the failed one keeps s_k = 1 (its loop keeps commanding, so that the check sees it deliver
+again after a restore, when every share returns to 1). Each change moves the shares along a
+quintic over ``failure_share_s`` (zero rate and curvature at both ends): the windup target
+1/2 s_i u_L is then smooth, and its rate and curvature enter u_eta_i (3.15) through the
+derivative stencils of the law's kernel (law_kernel.step). A step in s_i would ask the rotor for
+a step in windup, a command far beyond the limit.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def failover_shares(kbar_hat: np.ndarray, failed: np.ndarray) -> np.ndarray:
+    """The shares s_i (2, ..., n) for the actuators ``failed`` (2, ..., n) bool: K_bar_hat_T /
+    sum of K_bar_hat_j over the delivering ones for each delivering actuator, 1 for a failed one
+    and for every actuator of a joint with none left. ``kbar_hat`` (2, n): K_bar_hat_i (2.10)."""
+    failed = np.asarray(failed, bool)
+    K = np.asarray(kbar_hat, float).reshape((2,) + (1,) * (failed.ndim - 2) + (-1,))
+    on = ~failed
+    delivering = (K * on).sum(axis=0)
+    left = delivering > 0.0
+    return np.where(on & left, (K[0] + K[1]) / np.where(left, delivering, 1.0), 1.0)
+
+
+def quintic(s: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """p(s) = 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1] (clipped outside), and its first and second
+    derivatives in time for s = (t - t_0) / duration [1/s, 1/s^2]."""
+    s = np.clip(s, 0.0, 1.0)
+    p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+    dp = 30.0 * s * s * (1.0 - s) ** 2 / duration
+    ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
+    return p, dp, ddp
+
+
+class ShareSchedule:
+    """The shares s_i of (3.7) over time, for one law (states with any batch axes).
+
+    ``kbar_hat`` (2, n): the model's K_bar_hat_i; ``duration`` [s] (> 0): the time a change of
+    shares takes. Until an actuator is found failed every share is exactly 1 (``ramp`` None),
+    and the law's arithmetic is the paper's split bit for bit.
+    """
+
+    def __init__(self, kbar_hat: np.ndarray, duration: float):
+        if not duration > 0.0:
+            raise ValueError(f'failure_share_s must be > 0 s, got {duration!r}')
+        self.kbar_hat = np.asarray(kbar_hat, float)
+        self.duration = float(duration)
+        self.ramp = None    # (from, to, t_0) (2, ..., n) each once a share has changed
+
+    def retarget(self, t: float, failed: np.ndarray) -> None:
+        """After the sample at t [s]: move toward the shares of the actuators ``failed``
+        (2, ..., n); a share whose target changes starts a new ramp from its value at t."""
+        target = failover_shares(self.kbar_hat, failed)
+        if self.ramp is None:
+            if np.all(target == 1.0):
+                return
+            ones = np.ones_like(target)
+            self.ramp = (ones, target, np.full(target.shape, float(t)))
+            return
+        start, end, t_0 = self.ramp
+        moved = target != end
+        if moved.any():
+            now = self.at(t)[0]
+            self.ramp = (np.where(moved, now, start), target, np.where(moved, float(t), t_0))
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s_i, ds_i/dt, d2s_i/dt2) at t [s], each (2, ..., n); requires ``ramp``."""
+        start, end, t_0 = self.ramp
+        p, dp, ddp = quintic((t - t_0) / self.duration, self.duration)
+        d = end - start
+        return start + d * p, d * dp, d * ddp
+
+    def take_state(self, other: 'ShareSchedule') -> None:
+        """Continue ``other``'s ramp (a run-time parameter change, law.continue_from)."""
+        self.ramp = other.ramp
