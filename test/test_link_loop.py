@@ -9,9 +9,11 @@ from rlfj_control.core.config import node_params
 from rlfj_control.core.sampled import corrected_link_loop, level_rates, sampled_data_warnings
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
-# robust.yaml's link-level gains before the link-loop analysis (docs/design.md section 4)
+# robust.yaml's link-level gains before the link-loop analysis (docs/design.md section 4), with
+# the inner gain and the fixed split (3.7) it had then
 EARLIER_ROBUST_GAINS = dict(k_L=5.0, alpha_per_s=25.0, k_I_L=300.0,
-                            robust_slope_max=[1.0, 50.0, 50.0])
+                            robust_slope_max=[1.0, 50.0, 50.0], k_eta=[30.0, 30.0],
+                            failure_share_s=0.0)
 
 
 def test_without_integral_the_bound_is_the_routh_condition():
@@ -37,17 +39,17 @@ def test_integral_and_leak_raise_the_bound_and_the_largest_k_I_keeps_it():
 
 
 @pytest.mark.parametrize('gains, warns', [({}, False), (EARLIER_ROBUST_GAINS, True),
-                                          (dict(k_I_L=300.0), True)])
+                                          (dict(k_I_L=500.0), True)])
 def test_start_up_check_warns_where_the_box_leaves_the_stable_range(gains, warns):
     """robust.yaml's gains keep lambda = 0.148 (m, L x1.5, K x0.5) 1.25 x above the bound; its
-    earlier gains and k_I_L = 300 alone do not. The suggestion names the rule's numbers."""
+    earlier gains and k_I_L = 500 alone do not. The suggestion names the rule's numbers."""
     p = dict(node_params(CONFIG / 'robust.yaml', 'controller'), **gains)
     found = [w for w in sampled_data_warnings(p) if w.startswith('link loop')]
     assert bool(found) == warns, found
     if warns:
         assert 'box reaches lambda = 0.148' in found[0] and 'S_L' in found[0], found
-    if gains == dict(k_I_L=300.0):
-        assert 'suggest k_I_L <= 1' in found[0], found     # 132 at the shipped slope
+    if gains == dict(k_I_L=500.0):
+        assert 'suggest k_I_L <= 456 (from 500)' in found[0], found   # the shipped slope, k_eta 45
 
 
 def test_bounds_bracket_the_corners_the_simulator_lost():

@@ -113,3 +113,17 @@ def test_a_restored_actuator_gets_its_share_back():
     law, _, _, _ = run(CP, 3.6 + CP['failure_share_s'], faults)
     assert law.shares.ramp is not None
     assert law.shares.at(3.6 + CP['failure_share_s'])[0][:, 0].tolist() == [1.0, 1.0]
+
+
+def test_a_parameter_change_continues_the_ramp_with_the_duration_it_started_with():
+    """law.continue_from hands the schedule over (take_state): a new failure_share_s applies to
+    the next change of shares, not to the ramp under way; the same verdict again is no change."""
+    failed = np.array([[False], [True]])
+    old = ShareSchedule(np.array([[10.0], [10.0]]), 1.0)
+    old.retarget(3.0, failed)
+    new = ShareSchedule(np.array([[10.0], [10.0]]), 2.0)
+    new.take_state(old)
+    new.retarget(3.2, failed.copy())                             # the same verdict: no new ramp
+    assert new.at(3.5)[0][0, 0] == old.at(3.5)[0][0, 0] == 1.5
+    new.retarget(3.5, np.array([[False], [False]]))             # restored: a 2 s ramp back
+    assert new.at(4.5)[0][0, 0] == 1.25 and new.at(5.5)[0][0, 0] == 1.0

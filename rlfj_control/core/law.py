@@ -683,7 +683,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self._xI = (self._xI[0], t, law_out.e_L)
         if aw is not None:                        # the limit, and e_L of the measured x
             aw.command(t, X_measured, law_out)
-            if self.shares is not None and aw.check.failed is not None:
+            if self.shares is not None and aw.check is not None and aw.check.failed is not None:
                 self.shares.retarget(t, aw.check.failed)      # from the next sample on
         return law_out
 

@@ -48,7 +48,8 @@ def failover_shares(kbar_hat: np.ndarray, failed: np.ndarray) -> np.ndarray:
 
 def quintic(s: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """p(s) = 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1] (clipped outside), and its first and second
-    derivatives in time for s = (t - t_0) / duration [1/s, 1/s^2]."""
+    derivatives in time for s = (t - t_0) / duration [1/s, 1/s^2] (duration [s]: a float or an
+    array that broadcasts with s)."""
     s = np.clip(s, 0.0, 1.0)
     p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
     dp = 30.0 * s * s * (1.0 - s) ** 2 / duration
@@ -69,31 +70,38 @@ class ShareSchedule:
             raise ValueError(f'failure_share_s must be > 0 s, got {duration!r}')
         self.kbar_hat = np.asarray(kbar_hat, float)
         self.duration = float(duration)
-        self.ramp = None    # (from, to, t_0) (2, ..., n) each once a share has changed
+        self.ramp = None    # (from, to, t_0, duration) (2, ..., n) each once a share has
+        #                     changed (a ramp keeps the duration [s] it started with)
+        self._failed = None  # the check's verdict the shares were last set for
 
     def retarget(self, t: float, failed: np.ndarray) -> None:
         """After the sample at t [s]: move toward the shares of the actuators ``failed``
         (2, ..., n); a share whose target changes starts a new ramp from its value at t."""
+        if self._failed is not None and np.array_equal(failed, self._failed):
+            return                          # the same verdict as at the last sample
+        self._failed = np.array(failed, bool)
         target = failover_shares(self.kbar_hat, failed)
         if self.ramp is None:
             if np.all(target == 1.0):
                 return
             ones = np.ones_like(target)
-            self.ramp = (ones, target, np.full(target.shape, float(t)))
+            self.ramp = (ones, target, np.full(target.shape, float(t)),
+                         np.full(target.shape, self.duration))
             return
-        start, end, t_0 = self.ramp
+        start, end, t_0, duration = self.ramp
         moved = target != end
         if moved.any():
             now = self.at(t)[0]
-            self.ramp = (np.where(moved, now, start), target, np.where(moved, float(t), t_0))
+            self.ramp = (np.where(moved, now, start), target, np.where(moved, float(t), t_0),
+                         np.where(moved, self.duration, duration))
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s_i, ds_i/dt, d2s_i/dt2) at t [s], each (2, ..., n); requires ``ramp``."""
-        start, end, t_0 = self.ramp
-        p, dp, ddp = quintic((t - t_0) / self.duration, self.duration)
+        start, end, t_0, duration = self.ramp
+        p, dp, ddp = quintic((t - t_0) / duration, duration)
         d = end - start
         return start + d * p, d * dp, d * ddp
 
     def take_state(self, other: 'ShareSchedule') -> None:
         """Continue ``other``'s ramp (a run-time parameter change, law.continue_from)."""
-        self.ramp = other.ramp
+        self.ramp, self._failed = other.ramp, other._failed
