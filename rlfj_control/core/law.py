@@ -754,9 +754,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         (B, 6, n) (core/shares.py); the paper's split (1, 1, 0, ...) until one has changed."""
         if self.shares is None or self.shares.ramp is None:
             return self._zeros(math.prod(shape))[2]
-        rows = [np.moveaxis(np.broadcast_to(x, (2,) + shape + (self.n,)), 0, -2)
-                for x in self.shares.at(t)]                       # each shape + (2, n)
-        return np.concatenate(rows, axis=-2).reshape((-1, 6, self.n))
+        return self.shares.kernel_rows(t, shape, self.n)
 
     def _start_arg(self, shape: tuple) -> np.ndarray:
         """The start-up reference's (e0, de0, a0, j0) as the kernel takes them, (B, 4, n); made

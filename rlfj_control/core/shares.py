@@ -50,10 +50,11 @@ def quintic(s: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.
     """p(s) = 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1] (clipped outside), and its first and second
     derivatives in time for s = (t - t_0) / duration [1/s, 1/s^2] (duration [s]: a float or an
     array that broadcasts with s)."""
-    s = np.clip(s, 0.0, 1.0)
-    p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-    dp = 30.0 * s * s * (1.0 - s) ** 2 / duration
-    ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)        # np.clip, faster on small arrays
+    s2, c = s * s, 1.0 - s
+    p = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+    dp = 30.0 * s2 * (c * c) / duration
+    ddp = 60.0 * s * c * (1.0 - 2.0 * s) / (duration * duration)
     return p, dp, ddp
 
 
@@ -72,28 +73,39 @@ class ShareSchedule:
         self.duration = float(duration)
         self.ramp = None    # (from, to, t_0, duration) (2, ..., n) each once a share has
         #                     changed (a ramp keeps the duration [s] it started with)
-        self._failed = None  # the check's verdict the shares were last set for
+        self._failed = None  # the check's verdict the shares were last set for (a copy)
+        self._seen = None    # the verdict object last passed (the check replaces it on change)
+        self._end = np.inf  # when every ramp has ended [s]
+        self._rows = None   # (batch shape, kernel_rows) once every ramp has ended
 
     def retarget(self, t: float, failed: np.ndarray) -> None:
         """After the sample at t [s]: move toward the shares of the actuators ``failed``
         (2, ..., n); a share whose target changes starts a new ramp from its value at t."""
-        if self._failed is not None and np.array_equal(failed, self._failed):
+        if failed is self._seen or (self._failed is not None
+                                    and np.array_equal(failed, self._failed)):
+            self._seen = failed
             return                          # the same verdict as at the last sample
-        self._failed = np.array(failed, bool)
+        self._seen, self._failed = failed, np.array(failed, bool)
         target = failover_shares(self.kbar_hat, failed)
         if self.ramp is None:
             if np.all(target == 1.0):
                 return
             ones = np.ones_like(target)
-            self.ramp = (ones, target, np.full(target.shape, float(t)),
-                         np.full(target.shape, self.duration))
+            self._start_ramp((ones, target, np.full(target.shape, float(t)),
+                              np.full(target.shape, self.duration)))
             return
         start, end, t_0, duration = self.ramp
         moved = target != end
         if moved.any():
             now = self.at(t)[0]
-            self.ramp = (np.where(moved, now, start), target, np.where(moved, float(t), t_0),
-                         np.where(moved, self.duration, duration))
+            self._start_ramp((np.where(moved, now, start), target,
+                              np.where(moved, float(t), t_0),
+                              np.where(moved, self.duration, duration)))
+
+    def _start_ramp(self, ramp: tuple) -> None:
+        self.ramp = ramp
+        self._end = float(np.max(ramp[2] + ramp[3]))
+        self._rows = None
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s_i, ds_i/dt, d2s_i/dt2) at t [s], each (2, ..., n); requires ``ramp``."""
@@ -102,6 +114,23 @@ class ShareSchedule:
         d = end - start
         return start + d * p, d * dp, d * ddp
 
+    def kernel_rows(self, t: float, shape: tuple, n: int) -> np.ndarray:
+        """:meth:`at` as law_kernel.step takes it, (B, 6, n) for the batch ``shape``: s_1, s_2,
+        their rates, their curvatures. Made once when every ramp has ended (the shares are
+        constant from then on: a step of the law costs what it did before the failure)."""
+        if self._rows is not None and self._rows[0] == shape:
+            return self._rows[1]
+        if shape == ():                                   # one run: (2, n) each
+            rows = np.empty((1, 6, n))
+            rows[0, 0:2], rows[0, 2:4], rows[0, 4:6] = self.at(t)
+        else:
+            rows = np.concatenate([np.moveaxis(np.broadcast_to(x, (2,) + shape + (n,)), 0, -2)
+                                   for x in self.at(t)], axis=-2).reshape((-1, 6, n))
+        if t >= self._end:
+            self._rows = (shape, rows)
+        return rows
+
     def take_state(self, other: 'ShareSchedule') -> None:
         """Continue ``other``'s ramp (a run-time parameter change, law.continue_from)."""
-        self.ramp, self._failed = other.ramp, other._failed
+        self.ramp, self._failed, self._seen = other.ramp, other._failed, other._seen
+        self._end, self._rows = other._end, None
