@@ -74,18 +74,15 @@ class ShareSchedule:
         self.ramp = None    # (from, to, t_0, duration) (2, ..., n) each once a share has
         #                     changed (a ramp keeps the duration [s] it started with)
         self._failed = None  # the check's verdict the shares were last set for (a copy)
-        self._seen = None    # the verdict object last passed (the check replaces it on change)
         self._end = np.inf  # when every ramp has ended [s]
         self._rows = None   # (batch shape, kernel_rows) once every ramp has ended
 
     def retarget(self, t: float, failed: np.ndarray) -> None:
         """After the sample at t [s]: move toward the shares of the actuators ``failed``
         (2, ..., n); a share whose target changes starts a new ramp from its value at t."""
-        if failed is self._seen or (self._failed is not None
-                                    and np.array_equal(failed, self._failed)):
-            self._seen = failed
+        if self._failed is not None and np.array_equal(failed, self._failed):
             return                          # the same verdict as at the last sample
-        self._seen, self._failed = failed, np.array(failed, bool)
+        self._failed = np.array(failed, bool)
         target = failover_shares(self.kbar_hat, failed)
         if self.ramp is None:
             if np.all(target == 1.0):
@@ -132,5 +129,5 @@ class ShareSchedule:
 
     def take_state(self, other: 'ShareSchedule') -> None:
         """Continue ``other``'s ramp (a run-time parameter change, law.continue_from)."""
-        self.ramp, self._failed, self._seen = other.ramp, other._failed, other._seen
+        self.ramp, self._failed = other.ramp, other._failed
         self._end, self._rows = other._end, None
