@@ -14,7 +14,8 @@
 # u_L (3.7) over failure_share_s = 1.5 s.
 # check_issue3: 231 of the 276 plants meet every robustness figure and none diverges; the worst
 # plant stays within 0.48 rad (both actuators) and 0.60 rad (after the failure), random#15
-# within 0.074 and 0.010 rad. Without any torque limit 268 of 276 meet them.
+# within 0.074 and 0.010 rad. Without any torque limit 268 of 276 meet them (the largest command
+# over [1, 10] s 869 N m; regressor_sigma removed spikes of 6736 N m).
 # Nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01 rad after 1 s) and
 # 3.7e-3 rad over [4, 10] s after actuator 2 fails, against tuned.yaml's 1.1e-4 and 2.6e-3.
 # Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
@@ -73,6 +74,8 @@ controller:
     robust_slope_max: [0.5, 50.0, 50.0]
     smooth_norms: true             # required by 'model' (Remark 3.5)
     sigma: 1.0e-2
+    regressor_sigma: 1.0           # smooth |Y| of rho_L, (rad/s^2)^2: with sigma's 1e-2 the crossing
+                                   # of a = ddq_d + alpha de_L sent 6.7e3 N m spikes (no limit)
     uncertainty: 0.5               # +/-50 % on every parameter of uncertain_parameters
                                    # (default: all eight, link mass and length, J_i, B_i, K_i)
     T_L_bound_Nm: 0.1

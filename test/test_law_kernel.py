@@ -37,9 +37,10 @@ def test_kernel_link_model_is_the_models(config):
         q, dq, v, a, tau = (RNG.normal(scale=3.0, size=n) for _ in range(5))
         np.testing.assert_array_equal(kernel._mv(kind, conv, lp, q, dq, v, a, np.empty(n)),
                                       links.mv_b(q, dq, v, a))
-        assert (kernel._link_residual(kind, conv, lp, rb.delta_theta, q, dq, v, a, law.sigma,
-                                      np.empty(n))
-                == bnd.link_residual(links, rb, q, dq, v, a, law.sigma))
+        for sigma_Y in (law.sigma, 1.0):
+            assert (kernel._link_residual(kind, conv, lp, rb.delta_theta, q, dq, v, a,
+                                          law.sigma, sigma_Y, np.empty(n))
+                    == bnd.link_residual(links, rb, q, dq, v, a, law.sigma, sigma_Y))
         got = kernel._forward(kind, conv, lp, q, dq, tau, np.empty(n))
         want = links.forward_b(q, dq, tau)
         if kind == kernel.SINGLE:

@@ -330,10 +330,16 @@ def residual_bounds(nominal: RLFJModel, box: Box, T_L_bound: float,
     )
 
 
-def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.ndarray:
+def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float,
+                  sigma_Y: float | None = None) -> np.ndarray:
     """Smooth upper bound of ||(M - M_hat) a + (V_m - V_m_hat) v + G - G_hat|| at P points.
 
-    ``|| sqrt(Y^2 + sigma) delta ||`` with the smooth |.| and the smooth norm ||.||_s (3.45).
+    ``|| sqrt(Y^2 + sigma_Y) delta ||`` with the smooth |.| (sigma_Y, default sigma; parameter
+    regressor_sigma) and the smooth norm ||.||_s (3.45) of sigma. The smooth |.| exceeds |Y| by
+    at most sqrt(sigma_Y) per entry, and its curvature where an entry crosses 0 is
+    1/sqrt(sigma_Y): the law differentiates rho_L twice along the trajectory (u_L_ddot inside
+    u_m (3.14)), so a small sigma_Y there turns the crossing of a = ddq_d + alpha de_L into a
+    torque spike (docs/design.md section 4).
     Points (..., n). The product with delta is summed term by term, in order (add.accumulate:
     result_k = result_k-1 + term_k), so each point's value does not depend on the batch around
     it (a stacked ``@`` loops per point and is slow; one BLAS product over all points may round
@@ -342,6 +348,6 @@ def link_residual(links, rb: ResidualBounds, q, dq, v, a, sigma: float) -> np.nd
     the row did that).
     """
     Y = links.regressor_b(q, dq, v, a)
-    terms = np.sqrt(Y * Y + sigma) * rb.delta_theta
+    terms = np.sqrt(Y * Y + (sigma if sigma_Y is None else sigma_Y)) * rb.delta_theta
     per_joint = np.add.accumulate(terms, axis=-1)[..., -1]
     return np.sqrt(np.add.reduce(per_joint * per_joint, -1) + sigma)   # ndarray.sum, unwrapped

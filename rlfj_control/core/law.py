@@ -468,7 +468,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                  gains: Gains, trajectory: Sinusoid, sigma: float = 1e-6,
                  startup_s: float = 0.0, rho_derivative_error: bool = False,
                  windup_limit: float = 0.0, windup_rate_limit: float = 0.0,
-                 slope_max=(0.0, 0.0, 0.0)):
+                 slope_max=(0.0, 0.0, 0.0), regressor_sigma: float = 0.0):
         self.nominal = nominal
         self.slope_max = tuple(float(x) for x in slope_max)
         self.windup_limit = windup_limit
@@ -479,6 +479,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self.gains = gains
         self.trajectory = trajectory
         self.sigma = sigma
+        self.sigma_Y = regressor_sigma or sigma    # smooth |Y| of rho_L (bounds.link_residual)
         self.startup_s = startup_s
         self.links = nominal.links
         self.n = nominal.n
@@ -547,7 +548,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         traj = trajectory_from_params(p)
         return cls(nominal, bounds, rbounds, gains, traj, p['sigma'], p['startup_s'],
                    p['rho_derivative_error'], p['windup_limit_rad'], p['windup_rate_limit_rad_s'],
-                   p['robust_slope_max'])
+                   p['robust_slope_max'], p['regressor_sigma'])
 
     # --- the compiled kernel's constant arguments (law_kernel), made once ---------------------
     #: The run a law carries from sample to sample: the start-up reference (its start time and
@@ -609,7 +610,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         consts = np.array([self.sigma, self._root_sigma, self.kTL, rb.T_L_bound * self.sqrt_n,
                            rb.T_m_bound * self.sqrt_n, rb.rel_K, rb.m_L, *self.slope_max,
                            2.0 * self.windup_limit, self.windup_rate_limit, 0.0, self.startup_s,
-                           0.0, self.k_I, self.FD_STEP_S, self.FD_STEP_DQ, 0.0, 0.0])
+                           0.0, self.k_I, self.FD_STEP_S, self.FD_STEP_DQ, self.sigma_Y,
+                           0.0, 0.0])
         return (kind, conv, lp, traj, 2.0 * self.inv_KT, rb.delta_theta, snap, knots, act, ju,
                 gains, consts)
 

@@ -302,10 +302,10 @@ def _forward(kind, conv, lp, q, dq, tau, out):
 
 
 @njit(inline='always')
-def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp):
-    """|| sqrt(Y^2 + sigma) delta || (smooth) of :func:`rlfj_control.core.bounds.link_residual`:
-    the bound of the link model's residual; each row of Y summed term by term in order (tmp
-    (n) scratch)."""
+def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, sigma_y, tmp):
+    """|| sqrt(Y^2 + sigma_y) delta ||_s (sigma) of
+    :func:`rlfj_control.core.bounds.link_residual`: the bound of the link model's residual; each
+    row of Y summed term by term in order (tmp (n) scratch)."""
     n = q.size
     p = delta.size
     if kind == SINGLE:
@@ -318,7 +318,7 @@ def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp):
                     y = lp[2 * n] * _f(conv, q[j])
                 else:
                     y = 0.0
-                term = math.sqrt(y * y + sigma) * delta[k]
+                term = math.sqrt(y * y + sigma_y) * delta[k]
                 acc = term if k == 0 else acc + term
             tmp[j] = acc
     else:
@@ -336,7 +336,7 @@ def _link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp):
         for j in range(2):
             acc = 0.0
             for k in range(7):
-                term = math.sqrt(Y[j, k] * Y[j, k] + sigma) * delta[k]
+                term = math.sqrt(Y[j, k] * Y[j, k] + sigma_y) * delta[k]
                 acc = term if k == 0 else acc + term
             tmp[j] = acc
     return math.sqrt(_sumsq(tmp, tmp) + sigma)
@@ -414,7 +414,8 @@ def reference(times, traj, blend, t0, T, start, plan, snap, knots):
 #   flags  (kind, conv, ff_error_terms, blend, plan, has_xI, rho_derivative_error)
 #   c      float64 [sigma, root_sigma, kTL, TLb sqrt n, TmB sqrt n, rel_K, m_L, s_max_L,
 #          s_max_eta, s_max_pi, 2 windup_limit, windup_rate_limit, t0, startup_s, t_k, k_I_L,
-#          h, d, command limit of actuator 1, of actuator 2 (0: none)]
+#          h, d, sigma_Y (regressor_sigma), command limit of actuator 1, of actuator 2
+#          (0: none)]
 #   lp, traj (5, n), two_inv_KT (n), delta (p), snap, knots (N, 4)
 #   act    (11, 2, n): inv_gamma, K_bar, J, B, gamma K_bar, J / gamma, dK_bar, dJ, dB,
 #          gamma dK_bar, dJ / gamma (nominal actuators and residual bounds)
@@ -422,7 +423,7 @@ def reference(times, traj, blend, t0, T, start, plan, snap, knots):
 #   gains  (11,) of this run: alpha, k_L gamma_2, eps_L, k_eta_i gamma_2, k_pi_i gamma_2,
 #          eps_eta_i, eps_pi_i
 #   start  (4, n), x_I (n), residual (n) of this run
-SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D, LIM = range(19)
+SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D, SIGY, LIM = range(20)
 N_CONSTS = LIM + 2              # c[LIM], c[LIM + 1]: command limits of actuators 1, 2 [N m]
 # rows of step()'s output, per run: actuator pairs at U_M, ETA, U_ETA, PI, then one row each
 U_M, ETA, U_ETA, PI, R_L, U_L, Q_D, DQ_D, E_L, DE_L = 0, 2, 4, 6, 8, 9, 10, 11, 12, 13
@@ -470,7 +471,8 @@ def _u_L(t, q, dq, flags, c, lp, traj, two_inv_KT, delta, snap, knots, gains, st
         for j in range(n):
             tmp[j] = w_full[j] - w_hat[j]
         known = _ns(tmp, sigma, tmp)
-    rho = (_link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, tmp) + known + c[TLB]
+    rho = (_link_residual(kind, conv, lp, delta, q, dq, v, a, sigma, c[SIGY], tmp) + known
+           + c[TLB]
            + c[RELK] * _ns(w_full, sigma, tmp2))
     gain = _robust_gain(r_out, rho, gains[2], c[S0], sigma, c[ROOT], tmp)   # v_L = r_L gain
     tau = t - c[TK]
@@ -550,7 +552,8 @@ def _u_eta(t, q, dq, qm, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act
     if jac:           # ||d u_L / d dq||_F ||ddq - ddq_hat|| (3.42)-(3.43)
         acc_err = (_ns_prod(dKbar[0], z[0], sigma, tmp) + _ns_prod(dKbar[1], z[1], sigma, tmp)
                    + c[TLB]
-                   + _link_residual(kind, conv, lp, delta, q, dq, dq, ddq_hat, sigma, tmp)
+                   + _link_residual(kind, conv, lp, delta, q, dq, dq, ddq_hat, sigma, c[SIGY],
+                                    tmp)
                    ) / c[ML]
         deriv_err = 0.5 * _sq_jacobian(uL_all, d, jac_tmp) * acc_err
     for i in range(2):
@@ -806,7 +809,7 @@ def warm_up() -> None:
     one = np.ones((1, n))
     flags = (SINGLE, SIN, 1, 1, 0, 0, 0)
     c = np.zeros(N_CONSTS)
-    c[SIGMA], c[KTL], c[TS], c[H], c[D] = 1e-2, 10.0, 1.0, 2e-5, 1e-5
+    c[SIGMA], c[KTL], c[TS], c[H], c[D], c[SIGY] = 1e-2, 10.0, 1.0, 2e-5, 1e-5, 1e-2
     lp = np.ones(2 * n + 1)
     act = np.ones((11, 2, n))
     out, out_rho = np.empty((1, N_OUT, n)), np.empty((1, 6))

@@ -373,6 +373,13 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Use the smooth norms (3.44)-(3.45) in v_L, v_eta_i, v_pi_i (Remark 3.5).'),
     ParamSpec('sigma', 'double', 1e-6, 'norm^2', 'sigma of the smooth norms (3.45).',
               minimum=0.0, min_exclusive=True),
+    ParamSpec('regressor_sigma', 'double', 0.0, '(rad/s^2)^2',
+              "sigma_Y of the smooth |Y| entry by entry in rho_L's link residual (Section III-D, "
+              "bounds.link_residual): sqrt(Y^2 + sigma_Y) >= |Y|, larger by at most "
+              "sqrt(sigma_Y) delta_k; its curvature 1/sqrt(sigma_Y) where an entry (a = ddq_d + "
+              "alpha de_L) crosses 0 is differentiated twice into u_m (3.14) "
+              "(derivative_mode 'model'/'corrected'). 0: sigma.",
+              minimum=0.0),
     ParamSpec('uncertainty', 'double', 0.5, '-',
               'Relative bound u on every parameter of uncertain_parameters: the true value lies '
               'in nominal * [1 - u, 1 + u] (Section V: 0.5).',
@@ -438,11 +445,14 @@ def markdown_table(specs: Sequence[ParamSpec]) -> str:
             return repr(v)
         return str(v).lower() if isinstance(v, bool) else str(v)
 
+    def cell(text: str) -> str:          # a '|' of the text (|T_L|) would end the cell
+        return text.replace('|', '\\|')
+
     rows = ['| name | type | unit | default | rule | description |',
             '|---|---|---|---|---|---|']
     for s in specs:
-        rows.append(f'| `{s.name}` | {s.kind} | {s.unit} | `{fmt(s.default)}` | {s.rule()} '
-                    f'| {s.description} |')
+        rows.append(f'| `{s.name}` | {s.kind} | {cell(s.unit)} | `{fmt(s.default)}` '
+                    f'| {cell(s.rule())} | {cell(s.description)} |')
     return '\n'.join(rows)
 
 

@@ -271,8 +271,10 @@ def ros_runs(params: Path, out: Path, pp: Mapping) -> dict[str, Trace]:
         with open(log, 'w') as f:
             code = subprocess.run([exe, '--params-file', str(params), '--bag', str(bag),
                                    '--fail', fail], stdout=f, stderr=subprocess.STDOUT).returncode
-        if code != 0:
-            raise RuntimeError(f'bringup ({name}) exited with status {code}: see {log}')
+        if code != 0:       # the log's end in the message: ``out`` may be a temporary folder
+            tail = '\n  '.join(log.read_text(errors='replace').splitlines()[-20:])
+            raise RuntimeError(f'bringup ({name}) exited with status {code}; the end of {log}:'
+                               f'\n  {tail}')
         traces[name] = trace_of_bag(bag, pp['joints'])
     return traces
 
