@@ -28,7 +28,7 @@ def run(pp, fail: bool, seconds: float, check: bool = True):
     plant, law, steps = setup(dict(pp, duration_s=seconds), CP,
                               paper_failure(PP['joints']) if fail else [])
     if not check:
-        law.anti_windup.check = None
+        law.actuator_check = law.actuator_check = None
     late, at_limit = [0.0], [0]
 
     def observe(k, p, out):
@@ -44,14 +44,14 @@ def test_working_actuators_are_never_taken_for_failed(tag, seconds_at_limit):
     """corner++++---- (m, L, J x1.5, B, K x0.5) spends over a second at the +/-50 N m limit,
     corner-------- none: on neither does an actuator break the rule of the box."""
     law, _, at_limit = run(corner(tag), False, 3.0)
-    check = law.anti_windup.check
+    check = law.actuator_check
     assert not np.any(check.failed), check.failed_at
     assert at_limit > seconds_at_limit or at_limit == seconds_at_limit == 0.0, at_limit
 
 
 def test_actuator_2_failing_unnoticed_is_found_within_a_tenth_of_a_second():
     law, _, _ = run(PP, True, 3.5)
-    check = law.anti_windup.check
+    check = law.actuator_check
     assert not check.failed[0].any() and check.failed[1].all()
     assert 3.0 < float(check.failed_at[1, 0]) <= 3.1
 
@@ -105,9 +105,9 @@ def test_a_restored_actuator_counts_as_delivering_again():
     plant.request_fault(FaultAction(3.5, 0, 2, False))
     seen = []
     lockstep(plant, law, steps, lambda k, p, out: seen.append(
-        (p.t, bool(law.anti_windup.check.failed is not None
-                   and law.anti_windup.check.failed[1, 0]))))
+        (p.t, bool(law.actuator_check.failed is not None
+                   and law.actuator_check.failed[1, 0]))))
     failed_times = [t for t, f in seen if f]
     assert failed_times and 3.0 < failed_times[0] <= 3.1
     assert 3.5 < failed_times[-1] <= 3.6
-    assert not law.anti_windup.check.failed.any()
+    assert not law.actuator_check.failed.any()

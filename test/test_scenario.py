@@ -165,7 +165,7 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     cp = node_params(params, 'controller')
     plant, law, steps = setup(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
     lockstep(plant, law, steps, lambda *_: None)
-    (found,) = law.anti_windup.check.found()
+    (found,) = law.actuator_check.found()
     assert found[:2] == (2, 0) and 3.0 < found[2] <= 3.1
     trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
     assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9

@@ -2,10 +2,9 @@
 failure_share_s): the shares the actuators left take over, their smooth ramp, and what they do
 in the paper's scenario (actuator 2 failing unnoticed at 3 s, nominal plant, robust.yaml)."""
 import numpy as np
-import pytest
 
 from rlfj_control.core.config import node_params
-from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
+from rlfj_control.core.params import CONTROLLER_PARAMS, validate
 from rlfj_control.core.shares import ShareSchedule, failover_shares, quintic
 from rlfj_sim.offline import lockstep, paper_failure, setup
 from rlfj_sim.plant import FaultAction
@@ -60,11 +59,15 @@ def test_a_change_of_target_midway_starts_from_where_the_share_is():
     assert sched.at(4.25)[0][:, 0].tolist() == [1.0, 1.0]
 
 
-def test_the_rule_needs_the_anti_windup_whose_check_finds_the_failure():
-    assert CP['failure_share_s'] > 0.0 and CP['anti_windup'] is True
-    with pytest.raises(ParameterError, match=r"'failure_share_s' = 1.5 .*needs anti_windup true"):
-        validate(CONTROLLER_PARAMS, dict(CP, failure_share_s=1.5, anti_windup=False),
-                 len(CP['joints']))
+def test_the_shares_do_not_need_the_anti_windup():
+    """failure_share_s alone runs the law's actuator check: without anti_windup it still finds
+    actuator 2 failed and actuator 1 takes the share (nominal plant, no saturation to recover
+    from, so the failure figure is met as with it)."""
+    cp = validate(CONTROLLER_PARAMS, dict(CP, anti_windup=False), len(CP['joints']))
+    law, t, e, _ = run(cp, 10.0, paper_failure(PP['joints']))
+    assert law.anti_windup is None and law.actuator_check.failed[:, 0].tolist() == [False, True]
+    assert law.shares.at(10.0)[0][:, 0].tolist() == [2.0, 1.0]
+    assert late_error(t, e) <= 5e-3, late_error(t, e)
 
 
 def run(cp, seconds, faults=(), observe=None):

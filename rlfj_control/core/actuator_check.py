@@ -4,7 +4,10 @@ Why: the model-recovery anti-windup (:mod:`.anti_windup`) counts the torque the 
 takes away. An actuator that fails unnoticed (the paper's scenario: actuator 2 at 3 s) leaves
 its loop commanding up to the limit while its rotor gets nothing; counted as a deficit, that
 command would be taken for torque the link had got. The anti-windup needs to know which
-actuators deliver, without the controller being told (the paper's law is not).
+actuators deliver, without the controller being told (the paper's law is not), and so do the
+shares of u_L (:mod:`.shares`), which move a failed actuator's share to the others. The law
+runs one check for both (parameter anti_windup or failure_share_s) and updates it with every
+command it sends.
 
 What: over each sample period [t_1, t] the command u_i sent at t_1 is held. A working actuator i
 of a plant in the uncertainty box satisfies (2.2)/(2.3) averaged over the period,

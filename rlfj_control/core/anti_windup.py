@@ -106,8 +106,8 @@ class ModelRecoveryAntiWindup:
     ``model``: the model of the copy (:func:`recovery_model`); ``q0`` [rad]: the linearisation
     point (the trajectory's start); ``dt`` [s]: the sample period (xi held over it, ZOH);
     ``limit`` (2,) [N m]: the actuators' rating (> 0); ``check``: the
-    :class:`.actuator_check.ActuatorCheck` of the law, or None (every actuator taken as
-    delivering).
+    :class:`.actuator_check.ActuatorCheck` of the law (which the law updates with each command
+    sent), or None (every actuator taken as delivering).
     """
 
     def __init__(self, model, q0, dt: float, limit, check=None):
@@ -146,11 +146,9 @@ class ModelRecoveryAntiWindup:
         return self._gains[delivering]
 
     def take_state(self, other: 'ModelRecoveryAntiWindup') -> None:
-        """Continue ``other``'s xi and actuator check (a run-time parameter change,
-        law.continue_from)."""
+        """Continue ``other``'s xi (a run-time parameter change, law.continue_from, which
+        continues the actuator check)."""
         self.xi = other.xi
-        if self.check is not None and other.check is not None:
-            self.check.take_state(other.check)
 
     def recovered(self, X: np.ndarray) -> np.ndarray:
         """x + xi for the states X (6, ..., n) (law._states' layout)."""
@@ -158,16 +156,15 @@ class ModelRecoveryAntiWindup:
             return X
         return X + np.moveaxis(self.xi.reshape(self.xi.shape[:-1] + (6, self.n)), -2, 0)
 
-    def command(self, t: float, X: np.ndarray, out) -> None:
+    def command(self, out) -> None:
         """Turn the law's output ``out`` (LawOutput for the states x + xi) into the command
         sent: u = sat(u_c + K xi); advance xi by one period with the deficit of the actuators
-        that deliver; e_L, de_L back to the measured ones. ``t`` [s], ``X`` (6, ..., n): the
-        sample's time and measured states (for ``check``)."""
+        that deliver (``check``'s verdict before this sample's command); e_L, de_L back to the
+        measured ones."""
         pair = command_pair(out.u_m)                                            # (2, ..., n)
         if self.xi is None and not (np.abs(pair) > self.rating.reshape(
                 (2,) + (1,) * (pair.ndim - 1))).any():
-            self._checked(t, X, pair)      # within the limit, xi = 0: the law's output as it is
-            return
+            return                         # within the limit, xi = 0: the law's output as it is
         K, Ad, Bd = self._matrices()
         u_c = np.concatenate([np.asarray(u, dtype=float) for u in out.u_m], axis=-1)  # u_1, u_2
         u = u_c if self.xi is None else u_c + _apply(K, self.xi)
@@ -186,11 +183,6 @@ class ModelRecoveryAntiWindup:
             self.xi = xi + (_apply(Bd, delta) if counting else 0.0)
         shape = np.shape(out.u_m[0])
         out.u_m = tuple(sent[..., i * self.n:(i + 1) * self.n].reshape(shape) for i in (0, 1))
-        self._checked(t, X, command_pair(out.u_m))
-
-    def _checked(self, t: float, X: np.ndarray, sent: np.ndarray) -> None:
-        if self.check is not None:
-            self.check.update(t, X, sent)
 
     def _matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K, Ad, Bd) of the actuators that deliver: the full set while none has failed, else

@@ -139,15 +139,15 @@ class _CommandLimit:
         """The command pair actually sent after the last step, when the caller changed the
         law's output (a bumpless fade, a zero command in place of a non-finite one): a law that
         tests its actuators (the anti-windup's check) tests the next period against it."""
-        aw = getattr(self, 'anti_windup', None)
-        if aw is not None and aw.check is not None:
-            aw.check.resend(command_pair(u_m))
+        check = getattr(self, 'actuator_check', None)
+        if check is not None:
+            check.resend(command_pair(u_m))
 
     def actuator_failures(self) -> list[tuple[int, int, float]]:
         """(actuator 1 or 2, joint index, t [s]) of each actuator the anti-windup's check
         (core/actuator_check.py) found not delivering its command; [] for a law without it."""
-        aw = getattr(self, 'anti_windup', None)
-        return [] if aw is None or aw.check is None else aw.check.found()
+        check = getattr(self, 'actuator_check', None)
+        return [] if check is None else check.found()
 
 
 # --- what the compiled laws (law_kernel) share: their arguments and outputs ---------------------
@@ -444,7 +444,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
       order inside the derivative stencils, so u_L_dot and u_eta_dot contain it): the observer
       does not see an actuator failure (the model uses the measured z_2); the integral restores
       the stiffness that carries the lost actuator's share.
-    * ``failure_share_s`` > 0 (with ``anti_windup``, whose actuator check finds a failed
+    * ``failure_share_s`` > 0 (the actuator check, :mod:`.actuator_check`, finds a failed
       actuator): the shares s_i of eta_i = 1/2 s_i u_L - z_i (3.7) move to the actuators left
       over that time once one is found failed, and back when it delivers again
       (:mod:`.shares`); s_i = 1 (the paper's split) until then.
@@ -516,6 +516,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self._start_rows = None  # (batch shape, start-up reference as the kernel takes it)
         self._gain_arg = {}     # batch shape -> the gains as the kernel takes them
         self._flag_args = {}    # (blend, integral) -> the kernel's flags
+        self.actuator_check = None  # ActuatorCheck (anti_windup or failure_share_s) or None
         self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup) or None
         self.shares = None      # ShareSchedule (parameter failure_share_s) or None: s_i = 1
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
@@ -529,11 +530,13 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
         law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
+        if p['anti_windup'] or p['failure_share_s'] > 0.0:    # both need to know who delivers
+            law.actuator_check = ActuatorCheck(law.nominal, bnd.Box.from_params(p),
+                                               p['T_m_bound_Nm'])
         if p['anti_windup']:
             law.anti_windup = ModelRecoveryAntiWindup(
                 recovery_model(p), law.trajectory(0.0)[0], 1.0 / p['rate_hz'],
-                p['command_limit_Nm'], ActuatorCheck(law.nominal, bnd.Box.from_params(p),
-                                                     p['T_m_bound_Nm']))
+                p['command_limit_Nm'], law.actuator_check)
         if p['failure_share_s'] > 0.0:
             law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
         return law
@@ -582,6 +585,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             setattr(self, name, getattr(previous, name))
         if self.anti_windup is not None and previous.anti_windup is not None:
             self.anti_windup.take_state(previous.anti_windup)
+        if self.actuator_check is not None and previous.actuator_check is not None:
+            self.actuator_check.take_state(previous.actuator_check)
         if self.shares is not None and previous.shares is not None:
             self.shares.take_state(previous.shares)
         self.continues_run = True
@@ -684,9 +689,12 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if self._xI is not None and self._xI[2] is None:
             self._xI = (self._xI[0], t, law_out.e_L)
         if aw is not None:                        # the limit, and e_L of the measured x
-            aw.command(t, X_measured, law_out)
-            if self.shares is not None and aw.check is not None and aw.check.failed is not None:
-                self.shares.retarget(t, aw.check.failed)      # from the next sample on
+            aw.command(law_out)
+        check = self.actuator_check
+        if check is not None:                     # the command as sent, the measured x
+            check.update(t, X_measured, command_pair(law_out.u_m))
+            if self.shares is not None and check.failed is not None:
+                self.shares.retarget(t, check.failed)         # from the next sample on
         return law_out
 
     def _advance(self, t: float, X: np.ndarray) -> None:

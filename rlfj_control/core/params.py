@@ -329,13 +329,12 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               extra_rule='true needs command_limit_Nm > 0 for both actuators',
               needs=lambda v, p: not v or all(x > 0.0 for x in p['command_limit_Nm'])),
     ParamSpec('failure_share_s', 'double', 0.0, 's',
-              "'model'/'corrected' mode: once the actuator check of anti_windup finds an "
-              'actuator not delivering, the shares s_i of eta_i = 1/2 s_i u_L - z_i (3.7) of '
-              'the actuators left move over this time to carry its share (s_i = K_bar_hat_T / '
-              'their K_bar_hat sum), and back to 1 when it delivers again (core/shares.py); '
-              "0: the paper's fixed split s_i = 1.", minimum=0.0,
-              extra_rule='> 0 needs anti_windup true (its actuator check finds the failure)',
-              needs=lambda v, p: v == 0.0 or p['anti_windup']),
+              "'model'/'corrected' mode: once the law's actuator check (core/actuator_check.py, "
+              'run with anti_windup or with this > 0) finds an actuator not delivering, the '
+              'shares s_i of eta_i = 1/2 s_i u_L - z_i (3.7) of the actuators left move over '
+              'this time to carry its share (s_i = K_bar_hat_T / their K_bar_hat sum), and back '
+              "to 1 when it delivers again (core/shares.py); 0: the paper's fixed split s_i = 1.",
+              minimum=0.0),
     ParamSpec('change_fade_s', 'double', 0.1, 's',
               'Bumpless run-time parameter change: the step the new parameters make in u_m at '
               'the sample of the change fades out over this time (core/transfer.py); 0: the '

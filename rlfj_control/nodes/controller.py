@@ -27,8 +27,9 @@ and the time one step of the law takes in this process (p50, p99, max, in us), t
 the sample period on the machine the controller runs on (the exit line gives the same). When
 that p99 exceeds half the period (after LAW_COST_SAMPLES steps) the node says so in its log,
 once a minute at most: a realtime loop at that rate cannot keep up on this machine. With
-``anti_windup``, an actuator that the law's actuator check (rlfj_control.core.actuator_check)
-finds not delivering its command is logged once and named on /diagnostics (WARN), and
+``anti_windup`` or ``failure_share_s``, an actuator that the law's actuator check
+(rlfj_control.core.actuator_check) finds not delivering its command is logged once and named
+on /diagnostics (WARN), and
 logged again when it delivers again (restored); with ``failure_share_s`` the log says that the
 other actuator takes its share of u_L (3.7) over that time.
 """
