@@ -146,13 +146,21 @@ assert get_package_prefix(\"rlfj_control\") == \"$1/install/rlfj_control\", get_
 assert get_package_prefix(\"rlfj_msgs\") == \"$1/install/rlfj_msgs\", get_package_prefix(\"rlfj_msgs\")
 "' _ "$REPO" || die "the build does not import (see above)"
 
-# Compile the laws' kernels into numba's cache next to the installed package (about 30 s the
-# first time; a loop's first sample must not wait for the compiler).
-say "compiling the law kernels (numba cache; about 30 s when it is not cached yet)"
+# Compile the laws' kernels into numba's cache (about 30 s a copy the first time; a loop's
+# first sample must not wait for the compiler), for both copies that run: the installed
+# package, which the nodes import, and the source tree, which the tests import (pytest.ini's
+# pythonpath). python -P keeps the working directory off sys.path; without it only the source
+# tree's copy was compiled here, and a node's first start compiled the installed one: 30-80 s,
+# in which bringup's 60 s wait for the recorder's subscriptions could run out under load (seen:
+# test_analysis's bringup fixture, check_issue3's ROS section).
+say "compiling the law kernels (numba cache; about 30 s a copy when it is not cached yet)"
 env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u VIRTUAL_ENV bash -c '
   set -euo pipefail
   source "$1/scripts/env.sh"
-  python -c "from rlfj_control.core import law_kernel; law_kernel.warm_up()"
+  python -P -c "from rlfj_control.core import law_kernel as k; k.warm_up()
+assert \"/install/\" in k.__file__, k.__file__"
+  cd "$1" && python -c "from rlfj_control.core import law_kernel as k; k.warm_up()
+assert \"/install/\" not in k.__file__, k.__file__"
 ' _ "$REPO" || die "the law kernel does not compile (see above)"
 
 echo "$src_hash" >"$BUILD_STAMP"
