@@ -162,9 +162,16 @@ class ModelRecoveryAntiWindup:
         that deliver (``check``'s verdict before this sample's command); e_L, de_L back to the
         measured ones."""
         pair = command_pair(out.u_m)                                            # (2, ..., n)
-        if self.xi is None and not (np.abs(pair) > self.rating.reshape(
-                (2,) + (1,) * (pair.ndim - 1))).any():
-            return                         # within the limit, xi = 0: the law's output as it is
+        if self.xi is None:
+            rating = self.rating.reshape((2,) + (1,) * (pair.ndim - 1))
+            over = np.abs(pair) > rating
+            failed = None if self.check is None else self.check.failed
+            if not (over if failed is None else over & ~failed).any():
+                if over.any():     # only failed actuators beyond the rating: clipped, no deficit
+                    sent = np.minimum(np.maximum(pair, -rating), rating)
+                    shape = np.shape(out.u_m[0])
+                    out.u_m = tuple(sent[i].reshape(shape) for i in (0, 1))
+                return             # within the limit, xi = 0: the law's output as it is
         K, Ad, Bd = self._matrices()
         u_c = np.concatenate([np.asarray(u, dtype=float) for u in out.u_m], axis=-1)  # u_1, u_2
         u = u_c if self.xi is None else u_c + _apply(K, self.xi)
