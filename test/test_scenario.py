@@ -16,16 +16,28 @@ from rlfj_sim.offline import lockstep, paper_failure, parse_fault, setup, simula
 
 from conftest import CONFIG, executable, run_command
 
-STEPS = 10_000          # 10 s at 1 ms
+RUN_S = 5.0             # the paper.yaml runs: actuator 2 fails at 3 s, 2 s after it (CI time)
+STEPS = 5_000           # RUN_S at 1 ms
 TOPICS = ('/joint_states', '/motor_states', '/motor_commands', '/controller_state',
           '/fault_requests', '/fault_events', '/clock')
+
+
+def shortened(config: str, seconds: float, folder):
+    """A copy of config/``config`` in ``folder`` whose run lasts ``seconds`` (the configs run
+    10 s; the figures over [4, 10] s are check_issue3's, the ROS-equals-offline runs here need
+    the failure at 3 s and a second or two after it)."""
+    text = (CONFIG / config).read_text()
+    assert text.count('duration_s: 10.0') == 1
+    path = folder / f'{config[:-5]}_{seconds:g}s.yaml'
+    path.write_text(text.replace('duration_s: 10.0', f'duration_s: {seconds!r}'))
+    return path
 
 
 def run_bringup(tmp_path_factory, name):
     folder = tmp_path_factory.mktemp(name)
     bag = folder / 'bag'
-    proc = run_command([executable('bringup'), '--bag', str(bag),
-                        '--params-file', str(CONFIG / 'paper.yaml'), '--fail', 'joint1:2@3.0'],
+    proc = run_command([executable('bringup'), '--bag', str(bag), '--params-file',
+                        str(shortened('paper.yaml', RUN_S, folder)), '--fail', 'joint1:2@3.0'],
                        timeout=300, log=folder / 'bringup.log')
     assert proc.returncode == 0, (folder / 'bringup.log').read_text()[-5000:]
     return read_bag(bag, require=TOPICS), (folder / 'bringup.log').read_text()
@@ -88,7 +100,7 @@ def test_two_lockstep_runs_give_identical_state_traces(runs):
 
 
 def test_ros_run_matches_the_offline_run(bag):
-    pp = node_params(CONFIG / 'paper.yaml', 'plant')
+    pp = dict(node_params(CONFIG / 'paper.yaml', 'plant'), duration_s=RUN_S)
     cp = node_params(CONFIG / 'paper.yaml', 'controller')
     trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
     q_offline = trace.q()
@@ -128,20 +140,21 @@ def test_tuned_config_tracks_over_ros_as_offline(tmp_path_factory):
 
 
 def test_two_link_arm_fails_both_joints_over_ros_as_offline(tmp_path_factory):
-    """config/two_link.yaml through bringup's default failure (*:2@3.0, actuator 2 of every
-    joint): a service call per joint, each applied at 3 s, and the ROS lockstep run equal to
-    the offline run of the paper's Fig. 3 scenario for two joints."""
+    """config/two_link.yaml (run for 4.5 s) through bringup's default failure (*:2@3.0,
+    actuator 2 of every joint): a service call per joint, each applied at 3 s, and the ROS
+    lockstep run equal to the offline run of the paper's Fig. 3 scenario for two joints."""
     folder = tmp_path_factory.mktemp('two_link')
+    params = shortened('two_link.yaml', 4.5, folder)
     proc = run_command([executable('bringup'), '--bag', str(folder / 'bag'), '--params-file',
-                        str(CONFIG / 'two_link.yaml')], timeout=600, log=folder / 'bringup.log')
+                        str(params)], timeout=600, log=folder / 'bringup.log')
     assert proc.returncode == 0, (folder / 'bringup.log').read_text()[-5000:]
     bag = read_bag(folder / 'bag', require=TOPICS)
-    pp = node_params(CONFIG / 'two_link.yaml', 'plant')
-    cp = node_params(CONFIG / 'two_link.yaml', 'controller')
+    pp = node_params(params, 'plant')
+    cp = node_params(params, 'controller')
     assert sorted((f.stamp_s, f.joint, f.actuator, f.kind) for f in bag.fault_events) == \
         [(3.0, j, 2, FAILED) for j in sorted(pp['joints'])]
     trace = simulate(pp, cp, paper_failure(pp['joints']))
-    assert bag.joint_states.position.shape == (STEPS + 1, 2)
+    assert bag.joint_states.position.shape == (4501, 2)
     assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
     assert np.max(np.abs(bag.motor_commands.u_m1 - trace.command[:, 0])) <= 1e-9
 
@@ -152,9 +165,7 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     controller logs, once, that actuator 2 does not deliver, at the time the offline check
     finds it (within 0.1 s of the failure)."""
     folder = tmp_path_factory.mktemp('robust')
-    params = folder / 'robust_4s.yaml'
-    params.write_text((CONFIG / 'robust.yaml').read_text().replace('duration_s: 10.0',
-                                                                   'duration_s: 4.0'))
+    params = shortened('robust.yaml', 4.0, folder)
     proc = run_command([executable('bringup'), '--bag', str(folder / 'bag'), '--params-file',
                         str(params), '--fail', 'joint1:2@3.0'], timeout=600,
                        log=folder / 'bringup.log')
