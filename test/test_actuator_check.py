@@ -28,7 +28,7 @@ def run(pp, fail: bool, seconds: float, check: bool = True):
     plant, law, steps = setup(dict(pp, duration_s=seconds), CP,
                               paper_failure(PP['joints']) if fail else [])
     if not check:
-        law.actuator_check = law.actuator_check = None
+        law.actuator_check = law.anti_windup.check = None
     late, at_limit = [0.0], [0]
 
     def observe(k, p, out):

@@ -40,8 +40,8 @@ def test_the_smooth_abs_bounds_the_residual_and_its_curvature_is_one_over_root_s
              for x in (-step, 0.0, step)]
         curv[sigma_Y] = (r[0] - 2.0 * r[1] + r[2]) / step ** 2
         assert curv[sigma_Y] == pytest.approx(delta_M / np.sqrt(sigma_Y), rel=1e-2)
-    assert bnd.link_residual(links, rb, q, dq, v, q * 0.0, 1e-2)[0] == pytest.approx(
-        bnd.link_residual(links, rb, q, dq, v, q * 0.0, 1e-2, 1e-2)[0], rel=0, abs=0)
+    assert (bnd.link_residual(links, rb, q, dq, v, q * 0.0, 1e-2)[0]           # default: sigma
+            == bnd.link_residual(links, rb, q, dq, v, q * 0.0, 1e-2, 1e-2)[0])
 
 
 def test_regressor_sigma_0_is_sigma_bit_for_bit():
