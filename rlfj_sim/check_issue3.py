@@ -17,7 +17,9 @@ Sections (each can be chosen with ``--only``):
   (the loop is unstable on them) and how many do not (saturation is the cause).
   ``--true-model`` also runs the failing plants with the true plant as the controller's model;
   ``--bound`` asks rlfj_sim.startup_bound of each failing plant whether any input within the
-  torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all (about 15 s per plant).
+  torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all (about 15 s per plant),
+  and rlfj_sim.failure_bound of each plant that misses the failure figure whether actuator 1
+  alone can bring it within 5e-2 rad by t = 4 s after the paper's equal share (3.7).
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 * ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
@@ -237,6 +239,9 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
     if bound and len(good) < len(results):
         print(f"  {bound_split(cp, [p for p in plants if p[0] not in good], div, workers)}")
+        late = {r[0] for r in results if not r[2]['max_e_4_10'] <= 5e-2}
+        if late:
+            print(f"  {failure_split(cp, [p for p in plants if p[0] in late], workers)}")
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
               '< 1 (none after)')
@@ -313,16 +318,32 @@ def bound_split(cp: Mapping, plants, diverged_names, workers: int) -> str:
     paper's initial state, windups free): impossible (its lower bound is above the limit), an
     input that does it found, or undecided."""
     from rlfj_sim.startup_bound import start_verdicts
-    verdicts = dict(zip((name for name, _, _ in plants), start_verdicts(plants, cp,
-                                                                       workers=workers)))
-    impossible = [name for name, v in verdicts.items() if v.impossible]
-    feasible = [name for name, v in verdicts.items() if v.feasible]
-    limit = min(v.limit for v in verdicts.values())
+    counts, impossible, limit = _verdict_counts(plants, start_verdicts(plants, cp,
+                                                                       workers=workers))
     return (f'of the {len(plants)} failing, startup_bound (any input within +/-{limit:g} N m): '
-            f'{len(impossible)} impossible ({", ".join(impossible) or "none"}), {len(feasible)} '
-            f'with an input that does it, {len(plants) - len(impossible) - len(feasible)} '
-            f'undecided; of the {len(diverged_names)} diverged, '
+            f'{counts}; of the {len(diverged_names)} diverged, '
             f'{sum(n in impossible for n in diverged_names)} impossible')
+
+
+def _verdict_counts(plants, verdicts) -> tuple[str, list, float]:
+    """('K impossible (names), F with an input that does it, U undecided', the names shown
+    impossible, the smallest limit) of the bounds' verdicts on ``plants``."""
+    impossible = [name for (name, _, _), v in zip(plants, verdicts) if v.impossible]
+    feasible = sum(v.feasible for v in verdicts)
+    return (f'{len(impossible)} impossible ({", ".join(impossible) or "none"}), {feasible} with '
+            f'an input that does it, {len(plants) - len(impossible) - feasible} undecided',
+            impossible, min(v.limit for v in verdicts))
+
+
+def failure_split(cp: Mapping, plants, workers: int) -> str:
+    """Which plants that miss the failure figure could meet it at all after the paper's equal
+    share? failure_bound's verdict for each (actuator 1 alone within the plant's limit, |e_L|
+    <= 5e-2 rad on [4, 5] s, from exact tracking with equal windups (3.7) when actuator 2
+    fails at 3 s)."""
+    from rlfj_sim.failure_bound import failure_verdicts
+    counts, _, limit = _verdict_counts(plants, list(failure_verdicts(plants, cp, workers)))
+    return (f'of the {len(plants)} missing the failure figure, failure_bound (actuator 1 alone '
+            f'within +/-{limit:g} N m after equal windups (3.7)): {counts}')
 
 
 def section_two_link(rep: Report, config: Path) -> None:
@@ -389,7 +410,9 @@ def main(argv=None) -> int:
     ap.add_argument('--bound', action='store_true',
                     help='robust section: startup_bound\'s verdict on each failing plant '
                          '(can any input within the torque limit meet the start-up figure?; '
-                         'about 15 s per plant)')
+                         'about 15 s per plant), and failure_bound\'s on each plant that '
+                         'misses the failure figure (can actuator 1 alone recover after the '
+                         'equal share?; 5 to 60 s per plant)')
     ap.add_argument('--no-torque-limit', action='store_true',
                     help='robust section: every plant without any torque limit (plant limit and '
                          'command clip off): does the closed loop itself stay stable on it?')

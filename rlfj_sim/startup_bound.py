@@ -35,7 +35,7 @@ import argparse
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
@@ -45,6 +45,23 @@ from rlfj_control.core.law import trajectory_from_params
 from rlfj_control.core.model import model_from_params
 
 N_TANGENTS = 9
+
+
+@dataclass(frozen=True)
+class Start:
+    """Where a program starts: time ``t0`` [s], state ``x0`` (q, dq, q_m1, dq_m1, q_m2, dq_m2)
+    of one joint, and the actuators (1, 2) that give no torque from t0 on (``failed``)."""
+
+    t0: float
+    x0: tuple
+    failed: tuple = field(default=())
+
+
+def initial_start(pp: Mapping) -> Start:
+    """The plant's initial state at t = 0: q0, dq0 and both rotors at zero windup."""
+    q0, dq0 = pp['q0_rad'][0], pp['dq0_rad_s'][0]
+    gam = (pp['gear_ratio_1'][0], pp['gear_ratio_2'][0])
+    return Start(0.0, (q0, dq0, q0 / gam[0], dq0 / gam[0], q0 / gam[1], dq0 / gam[1]))
 
 
 def _linear_part(pp: Mapping) -> tuple[np.ndarray, np.ndarray]:
@@ -65,30 +82,34 @@ def _linear_part(pp: Mapping) -> tuple[np.ndarray, np.ndarray]:
 def peak_torque_bound(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 1.0,
                       t_end: float = 1.3, dt: float = 0.01,
                       q_range: tuple[float, float] | None = None,
-                      windup_gap: float | None = None) -> float:
+                      windup_gap: float | None = None, start: Start | None = None) -> float:
     """Lower bound P* [N m] on max_t |u_mi(t)| of any input on [0, t_end] that keeps
     |q(t) - q_d(t)| <= tol [rad] on [t_on, t_end] (q_d of the controller parameters ``cp``)
     from the plant's initial state (q0, dq0 and rotors at zero windup), for a single-link plant
     (gravity convention 'sin'); inf if no input does. q_range (default [pi/2 - 0.6, pi/2 +
     1.2] rad): the positions the link may take, inside [0, pi]. windup_gap [rad]: also keep
     |z_1 - z_2| <= windup_gap at every step, the windups the paper's cascade makes equal, each
-    1/2 u_L (3.7) (None: free)."""
-    res, _ = _program(pp, cp, tol, t_on, t_end, dt, q_range, windup_gap=windup_gap)
+    1/2 u_L (3.7) (None: free). start: another start than the initial state (a
+    :class:`Start`; the program then runs from its t0 to t_end)."""
+    res, _ = _program(pp, cp, tol, t_on, t_end, dt, q_range, windup_gap=windup_gap, start=start)
     return float('inf') if res is None else float(res.fun)
 
 
 def achievable_start(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 1.0,
                      t_end: float = 1.3, dt: float = 0.01, iterations: int = 12,
-                     windup_gap: float | None = None) -> tuple[float, float, np.ndarray]:
+                     windup_gap: float | None = None, q_range: tuple[float, float] | None = None,
+                     start: Start | None = None) -> tuple[float, float, np.ndarray]:
     """An input that does it: (peak [N m], max |e_L| on [t_on, t_end] [rad], u (N, 2)) of
     the piecewise-constant rotor torques u (held over ``dt``) found by sequential linear
     programming (gravity linearised about the previous iterate, 9 tenths of ``tol`` asked)
     and then checked on the plant itself: :class:`~rlfj_sim.plant.Plant` (RK4 at its dt, the
     true m g L sin q, the disturbances) driven open loop by u. The peak is an upper bound on
-    what the best controller needs, if the max |e_L| returned is <= tol. windup_gap: as in
-    :func:`peak_torque_bound`."""
-    res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None,      # start: the relaxation
-                        windup_gap=windup_gap)
+    what the best controller needs, if the max |e_L| returned is <= tol. An SLP step whose
+    program fails (infeasible within its trust region, or the solver's numerical trouble) ends
+    the search at the previous iterate, which the plant then checks as any other; RuntimeError
+    if the first fails. windup_gap, q_range, start: as in :func:`peak_torque_bound`."""
+    res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, q_range,  # start: the relaxation
+                        windup_gap=windup_gap, start=start)
     if res is None:
         raise RuntimeError('startup_bound: no input keeps the link on q_d (relaxation '
                            'infeasible)')
@@ -96,11 +117,18 @@ def achievable_start(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 
     around = 0.5 * (q[:-1] + q[1:])
     u = None
     for _ in range(iterations):
-        res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, None, around=around,
-                            windup_gap=windup_gap)
+        try:
+            res, idx = _program(pp, cp, 0.9 * tol, t_on, t_end, dt, q_range, around=around,
+                                windup_gap=windup_gap, start=start)
+        except RuntimeError:
+            if u is None:
+                raise
+            break
         if res is None:
-            raise RuntimeError('startup_bound: no input found (the linearised program is '
-                               'infeasible)')
+            if u is None:
+                raise RuntimeError('startup_bound: no input found (the linearised program is '
+                                   'infeasible)')
+            break
         x = res.x
         q = x[0:idx[0]:6]
         new = 0.5 * (q[:-1] + q[1:])
@@ -108,18 +136,23 @@ def achievable_start(pp: Mapping, cp: Mapping, tol: float = 2e-2, t_on: float = 
         if np.max(np.abs(new - around)) < 1e-6:
             break
         around = new
-    peak, err = _open_loop(pp, cp, u, dt, t_on, t_end)
+    peak, err = _open_loop(pp, cp, u, dt, t_on, t_end, start or initial_start(pp))
     return peak, err, u
 
 
-def _open_loop(pp, cp, u, dt, t_on, t_end) -> tuple[float, float]:
-    """(max |u|, max |e_L| on [t_on, t_end]) of the plant driven by u held over dt."""
+def _open_loop(pp, cp, u, dt, t_on, t_end, start: Start) -> tuple[float, float]:
+    """(max |u|, max |e_L| on [t_on, t_end]) of the plant driven by u held over dt from
+    ``start`` (its failed actuators give no torque)."""
     from rlfj_sim.plant import Plant
     plant = Plant.from_params(dict(pp, torque_limit_Nm=[1e9, 1e9]))
+    plant.x = np.array(start.x0, dtype=float)
+    plant.k = int(round(start.t0 / plant.dt))
+    for a in start.failed:
+        plant.failed[a - 1, 0] = True
     q_ref = trajectory_from_params(cp)
     hold = int(round(dt / plant.dt))
     err = 0.0
-    for k in range(int(round(t_end / plant.dt)) + 1):
+    for k in range(int(round((t_end - start.t0) / plant.dt)) + 1):
         if plant.t >= t_on - 1e-9:
             err = max(err, float(np.max(np.abs(q_ref(plant.t)[0] - plant.blocks()[0]))))
         if k < len(u) * hold:
@@ -128,19 +161,20 @@ def _open_loop(pp, cp, u, dt, t_on, t_end) -> tuple[float, float]:
     return float(np.max(np.abs(u))), err
 
 
-def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None):
+def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None, start=None):
     """The linear program: minimise P over x_0..x_N, u1, u2, g (N each), P. Gravity g over
     each interval: between the chord and tangents of sin on q_range (a relaxation), or, with
     ``around`` (N,), m g L sin linearised about those mid positions (one SLP step, within a
     trust region of 0.1 rad). ``windup_gap``: |z_1 - z_2| <= it at every step. Returns (scipy
     result or None if infeasible, (nx, iu1, iu2, ig, iP))."""
-    N = int(round(t_end / dt))
+    start = start or initial_start(pp)
+    N = int(round((t_end - start.t0) / dt))
     lo, hi = q_range or (np.pi / 2 - 0.6, np.pi / 2 + 1.2)
     if not 0.0 <= lo < hi <= np.pi:
         raise ValueError(f'startup_bound: q_range [{lo}, {hi}] must lie inside [0, pi]')
     gravity = ('around', around) if around is not None \
         else ('range', np.full(N, lo), np.full(N, hi))
-    lp = _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap)
+    lp = _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap, start)
     lp.rows += [r for k in range(N + 1) for r in ({6 * k: 1.0}, {6 * k: -1.0})]
     lp.rhs += [v for _ in range(N + 1) for v in (hi, -lo)]
     return lp.solve(lp.peak_objective()), lp.idx
@@ -162,7 +196,8 @@ class _LP:
 
     def solve(self, c):
         """scipy's result, or None if the program is infeasible (RuntimeError on any other
-        failure). The matrices are built once, on the first call."""
+        failure); HiGHS' interior-point method again where its default reports numerical
+        trouble. The matrices are built once, on the first call."""
         from scipy.optimize import linprog
         if self._mats is None:
             self._mats = (_matrix(self.rows, self.nv), np.array(self.rhs),
@@ -170,6 +205,9 @@ class _LP:
         A_ub, b_ub, A_eq, b_eq = self._mats
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=self.bounds,
                       method='highs')
+        if res.status == 4:     # numerical trouble in HiGHS' simplex (seen on corner++-++---
+            res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,  # after a failure):
+                          bounds=self.bounds, method='highs-ipm')         # its interior point
         if res.status == 2:
             return None
         if res.status != 0:
@@ -177,9 +215,10 @@ class _LP:
         return res
 
 
-def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
+def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None, start=None) -> _LP:
     """The start-up program for a single-link plant: the exact discretisation of its linear
-    part (inputs u1, u2 and gravity g held over each interval of dt), the initial state, |u_i|
+    part (inputs u1, u2 and gravity g held over each interval of dt), the state of ``start``
+    (default :func:`initial_start`) at its t0, u_i = 0 for its failed actuators, |u_i|
     <= P, |e_L| <= tol at the samples from t_on, |z_1 - z_2| <= windup_gap (None: free), and
     gravity by ``gravity``: ('range', lo, hi) with (N,) arrays: g_k between the chord and 9
     tangents of m g L sin over [lo_k, hi_k] (inside [0, pi]: sin concave) at the interval's mid
@@ -189,7 +228,8 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
     if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
             or pp['gravity_convention'] != 'sin':
         raise ValueError("startup_bound: a single-link plant with gravity_convention 'sin'")
-    N = int(round(t_end / dt))
+    start = start or initial_start(pp)
+    N = int(round((t_end - start.t0) / dt))
     m, L, g0 = pp['link_mass_kg'][0], pp['link_length_m'][0], pp['gravity_mps2']
     mgl, M = m * g0 * L, m * L * L
     A, B = _linear_part(pp)
@@ -199,7 +239,7 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
     E = expm(np.block([[A, Bw], [np.zeros((6, 12))]]) * dt)
     Ad, Bd = E[:6, :6], E[:6, 6:]
     q_ref = trajectory_from_params(cp)
-    t = np.arange(N + 1) * dt
+    t = start.t0 + np.arange(N + 1) * dt
     tm = t[:-1] + dt / 2
     dist = np.stack([pp['T_L_amplitude_Nm'] * np.sin(pp['T_L_frequency_rad_s'] * tm),
                      pp['T_m_amplitude_Nm'] * np.sin(pp['T_m_frequency_rad_s'] * tm),
@@ -207,9 +247,8 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
     nx = 6 * (N + 1)
     iu1, iu2, ig, iP = nx, nx + N, nx + 2 * N, nx + 3 * N
     nv = iP + 1
-    q0, dq0 = pp['q0_rad'][0], pp['dq0_rad_s'][0]
     gam = (pp['gear_ratio_1'][0], pp['gear_ratio_2'][0])
-    x0 = np.array([q0, dq0, q0 / gam[0], dq0 / gam[0], q0 / gam[1], dq0 / gam[1]])
+    x0 = np.asarray(start.x0, dtype=float)
     eq_rows, beq = [], []
     for i in range(6):
         eq_rows.append({i: 1.0})
@@ -224,6 +263,8 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
             beq.append(Bd[i, 3:] @ dist[k])
     rows, rhs = [], []
     bounds = [(None, None)] * nv
+    for a in start.failed:                               # a failed actuator gives no torque
+        bounds[(iu1, iu2)[a - 1]:(iu1, iu2)[a - 1] + N] = [(0.0, 0.0)] * N
     for k in range(N):
         mid = {6 * k: 0.5, 6 * (k + 1): 0.5}             # q at the interval's middle
         for iu in (iu1, iu2):                            # |u_i| <= P
@@ -260,7 +301,8 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None) -> _LP:
 
 def tightened_peak_bound(pp: Mapping, cp: Mapping, limit: float, tol: float = 2e-2,
                          t_on: float = 1.0, t_end: float = 1.3, dt: float = 0.01,
-                         windup_gap: float | None = None) -> float | None:
+                         windup_gap: float | None = None,
+                         start: Start | None = None) -> float | None:
     """A lower bound on the peak torque that needs no assumed position range, to decide
     whether any input within +/-``limit`` does it: inf if none does, a bound > limit proves the
     same, None if this bound cannot tell (the positions reach outside [0, pi]).
@@ -274,7 +316,7 @@ def tightened_peak_bound(pp: Mapping, cp: Mapping, limit: float, tol: float = 2e
     a lower bound on max |u_i|, and a value above the limit contradicts the supposition. Inputs
     and gravity are held over dt (10 ms: the figure changes by < 0.1 N m at 5 ms, see
     docs/design.md section 4)."""
-    lp = _assemble(pp, cp, tol, t_on, t_end, dt, ('any',), windup_gap)
+    lp = _assemble(pp, cp, tol, t_on, t_end, dt, ('any',), windup_gap, start)
     iP = lp.idx[4]
     lp.bounds[iP] = (0.0, limit)
     N = lp.N
@@ -290,7 +332,7 @@ def tightened_peak_bound(pp: Mapping, cp: Mapping, limit: float, tol: float = 2e
     if q[0].min() < 0.0 or q[1].max() > np.pi:
         return None
     ranges = ('range', 0.5 * (q[0, :-1] + q[0, 1:]), 0.5 * (q[1, :-1] + q[1, 1:]))
-    relaxed = _assemble(pp, cp, tol, t_on, t_end, dt, ranges, windup_gap)
+    relaxed = _assemble(pp, cp, tol, t_on, t_end, dt, ranges, windup_gap, start)
     res = relaxed.solve(relaxed.peak_objective())
     return float('inf') if res is None else float(res.fun)
 
@@ -324,21 +366,46 @@ class StartVerdict:
 
 
 def start_verdict(pp: Mapping, cp: Mapping, tol: float = 2e-2,
-                  windup_gap: float | None = None) -> StartVerdict:
+                  windup_gap: float | None = None, t_on: float = 1.0, t_end: float = 1.3,
+                  q_range: tuple[float, float] | None = None,
+                  start: Start | None = None) -> StartVerdict:
     """:func:`peak_torque_bound` and :func:`achievable_start` for one plant, and where they
     leave it undecided (bound <= limit < input found) :func:`tightened_peak_bound`; the limit
-    is the plant's smaller ``torque_limit_Nm``. ValueError for a plant the bound does not
-    cover (not a single link with the 'sin' convention)."""
+    is the plant's smaller ``torque_limit_Nm``. The other arguments are theirs (default: the
+    start-up from the initial state, |e_L| <= tol on [1, 1.3] s). ValueError for a plant the
+    bound does not cover (not a single link with the 'sin' convention)."""
     limit = min(pp['torque_limit_Nm'])
-    low = peak_torque_bound(pp, cp, tol, windup_gap=windup_gap)
-    peak, err, _ = achievable_start(pp, cp, tol, windup_gap=windup_gap)
+    window = dict(t_on=t_on, t_end=t_end, windup_gap=windup_gap, start=start)
+    low = peak_torque_bound(pp, cp, tol, q_range=q_range, **window)
+    peak, err, _ = achievable_start(pp, cp, tol, q_range=q_range, **window)
     v = StartVerdict(limit, low, peak, err, tol)
     if low <= limit < v.achieved:
         v.range_free_tried = True
-        v.range_free = tightened_peak_bound(pp, cp, limit, tol, windup_gap=windup_gap)
+        v.range_free = tightened_peak_bound(pp, cp, limit, tol, **window)
         if v.range_free is not None:
             v.low = max(low, v.range_free)
     return v
+
+
+def verdict_line(name: str, v: StartVerdict) -> str:
+    """One printed line of plant ``name``'s verdict: the bound, the input found and, where it was
+    needed, the range-free bound."""
+    tight = ''
+    if v.range_free_tried:
+        tight = ('   range-free bound: cannot tell' if v.range_free is None
+                 else f'   range-free bound >= {v.range_free:7.2f} N m')
+    return (f'  {name:16s} >= {v.low:7.2f} N m   achieved {v.peak:7.2f} N m '
+            f'(max |e_L| {v.err:.4f} rad{"" if v.err <= v.tol else ", not within tol"}){tight}')
+
+
+def box_plants(pp: Mapping, cp: Mapping, count: int, seed: int, corners: bool) -> list:
+    """[(name, params, scale)]: the nominal plant, check_issue3's ``count`` plants drawn with
+    ``seed`` and (``corners``) the corners of the controller's box."""
+    from rlfj_control.core.bounds import Box
+    from rlfj_sim.check_issue3 import corner_plants, random_plants
+    box = Box.from_params(cp)
+    return [('nominal', pp, None)] + random_plants(pp, count, seed, box) \
+        + (corner_plants(pp, box) if corners else [])
 
 
 def _start_verdict_job(job) -> StartVerdict:
@@ -366,8 +433,7 @@ def _matrix(rows, nv):
 
 
 def main(argv=None) -> int:
-    from rlfj_control.core.bounds import Box
-    from rlfj_sim.check_issue3 import corner_plants, load, random_plants
+    from rlfj_sim.check_issue3 import load
     ap = argparse.ArgumentParser(prog='startup_bound', description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path,
                     default=Path(__file__).resolve().parents[1] / 'config' / 'robust.yaml')
@@ -381,9 +447,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
     limit = min(pp['torque_limit_Nm'])
-    box = Box.from_params(cp)
-    plants = [('nominal', pp, None)] + random_plants(pp, args.plants, args.seed, box) \
-        + ([] if args.no_corners else corner_plants(pp, box))
+    plants = box_plants(pp, cp, args.plants, args.seed, not args.no_corners)
     t0 = time.perf_counter()
     rows = []
     gap = args.windup_gap
@@ -396,14 +460,8 @@ def main(argv=None) -> int:
         except ValueError as exc:
             print(exc, file=sys.stderr)
             return 2
-        tight = ''
-        if v.range_free_tried:
-            tight = ('   range-free bound: cannot tell' if v.range_free is None
-                     else f'   range-free bound >= {v.range_free:7.2f} N m')
         rows.append((name, v))
-        print(f'  {name:16s} >= {v.low:7.2f} N m   achieved {v.peak:7.2f} N m '
-              f'(max |e_L| {v.err:.4f} rad{"" if v.err <= args.tol else ", not within tol"})'
-              f'{tight}', flush=True)
+        print(verdict_line(name, v), flush=True)
     feasible = sum(v.feasible for _, v in rows)
     impossible = sum(v.impossible for _, v in rows)
     top = max(rows, key=lambda r: r[1].low)

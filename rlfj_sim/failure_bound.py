@@ -1,0 +1,143 @@
+"""Can the failure figure be met at all? A linear-program bound after actuator 2 fails.
+
+Issue 3 asks, after actuator 2 fails at t = 3 s, max |e_L| <= 5e-2 rad over [4, 10] s with
++/-50 N m. The paper's cascade shares the link torque equally before the failure: both
+windups are 1/2 u_L (3.7). So at the failure a controller of that structure that tracks is at
+:func:`tracking_state`: q = q_d, dq = dq_d, ddq = ddq_d and z_1 = z_2 (with equal rates),
+which fixes every state of the joint through (2.1). From there actuator 1 alone has to carry
+the link: its windup must grow (K_bar_1 + K_bar_2) / K_bar_1 times (4 x where K_2 = 3 K_1)
+within a second while the link falls.
+
+:func:`failure_verdict` asks :func:`rlfj_sim.startup_bound.start_verdict` the question from
+that state, with actuator 2 giving no torque from t_fail on and actuator 1 free (as if the
+controller knew of the failure at once, which only helps it): a lower bound on the peak of
+|u_1| of any input that keeps |e_L| <= tol on [t_on, t_end] (the chord-tangent relaxation of
+m g L sin q over q in [0, pi], and where that leaves it undecided the range-free bound), and an
+input that does it, checked open loop on the plant. A lower bound above the limit means that
+no controller that is at that state when actuator 2 fails can meet the figure on that plant:
+a controller whose windups follow (3.7) and which tracks is near it (within the both-actuator
+figure, |e_L| <= 2e-2 rad), not exactly at it, so the verdict is that of the ideal tracking
+state. It says nothing of a controller that shares the load unequally before the failure (one
+that put the whole load on actuator 1 from the start would lose nothing at the failure).
+
+``python -m rlfj_sim.failure_bound [--config config/robust.yaml] [--only NAME,...]`` prints the
+verdict for the nominal plant, check_issue3's 20 seeded plants and the 256 corners (or the ones
+named); a plant whose bounds disagree takes about a minute (2 (N + 1) linear programs).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from rlfj_control.core.model import model_from_params
+from rlfj_sim.startup_bound import (Start, StartVerdict, box_plants, start_verdict,
+                                    verdict_line)
+
+#: the failure of issue 3's scenario and its figure: actuator 2 fails at T_FAIL [s]; |e_L| <=
+#: TOL [rad] from T_ON [s]; the program runs to T_END [s] (a longer horizon only adds
+#: constraints, so the bound holds for [T_ON, 10] s as well)
+T_FAIL, T_ON, T_END, TOL = 3.0, 4.0, 5.0, 5e-2
+#: the positions the relaxation of gravity covers: all of [0, pi], where sin is concave
+Q_RANGE = (0.0, math.pi)
+
+
+def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
+    """The joint's state (q, dq, q_m1, dq_m1, q_m2, dq_m2) at time t [s] when it tracks q_d
+    (5.2) exactly with equal windups z_1 = z_2 = z (3.7), z_i = q_mi - q / gamma_i (3.5): from
+    (2.1) with the link disturbance T_L (5.3), (K_bar_1 + K_bar_2) z = M ddq_d + m g L sin q_d
+    + T_L(t), and its time derivative for the windup rate."""
+    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
+            or pp['gravity_convention'] != 'sin':
+        raise ValueError("failure_bound: a single-link plant with gravity_convention 'sin'")
+    model = model_from_params(pp)
+    a, w, c = cp['qd_amplitude_rad'][0], cp['qd_frequency_rad_s'][0], cp['qd_offset_rad'][0]
+    q, dq = c + a * math.sin(w * t), a * w * math.cos(w * t)
+    ddq, dddq = -a * w * w * math.sin(w * t), -a * w ** 3 * math.cos(w * t)
+    M = float(np.ravel(model.links.inertia(np.array([q])))[0])
+    mgl = pp['link_mass_kg'][0] * pp['gravity_mps2'] * pp['link_length_m'][0]
+    AL, wL = pp['T_L_amplitude_Nm'], pp['T_L_frequency_rad_s']
+    KT = float(model.act1.K_bar[0] + model.act2.K_bar[0])
+    z = (M * ddq + mgl * math.sin(q) + AL * math.sin(wL * t)) / KT
+    dz = (M * dddq + mgl * math.cos(q) * dq + AL * wL * math.cos(wL * t)) / KT
+    g1, g2 = float(model.act1.gamma[0]), float(model.act2.gamma[0])
+    return (q, dq, q / g1 + z, dq / g1 + dz, q / g2 + z, dq / g2 + dz)
+
+
+def failure_verdict(pp: Mapping, cp: Mapping, t_fail: float = T_FAIL, t_on: float = T_ON,
+                    t_end: float = T_END, tol: float = TOL) -> StartVerdict:
+    """What the bounds say of the recovery after actuator 2 fails at ``t_fail`` [s] from
+    :func:`tracking_state`: peak |u_1| of any input keeping |e_L| <= tol [rad] on [t_on,
+    t_end] [s] (lower bound, and an input that does it), against the plant's limit."""
+    start = Start(t_fail, tracking_state(pp, cp, t_fail), failed=(2,))
+    return start_verdict(pp, cp, tol, t_on=t_on, t_end=t_end, q_range=Q_RANGE, start=start)
+
+
+def _verdict_job(job) -> StartVerdict:
+    return failure_verdict(*job)
+
+
+def failure_verdicts(plants, cp: Mapping, workers: int = 1):
+    """:func:`failure_verdict` of every plant of ``plants`` [(name, params, scale)], in their
+    order, each as soon as it is known (a generator), over ``workers`` processes."""
+    jobs = [(p, cp) for _, p, _ in plants]
+    if workers <= 1:
+        yield from map(_verdict_job, jobs)
+        return
+    from multiprocessing import Pool
+    with Pool(workers) as pool:
+        yield from pool.imap(_verdict_job, jobs)
+
+
+def main(argv=None) -> int:
+    from rlfj_sim.check_issue3 import load
+    ap = argparse.ArgumentParser(prog='failure_bound', description=__doc__.splitlines()[0])
+    ap.add_argument('--config', type=Path,
+                    default=Path(__file__).resolve().parents[1] / 'config' / 'robust.yaml')
+    ap.add_argument('--plants', type=int, default=20)
+    ap.add_argument('--seed', type=int, default=3)
+    ap.add_argument('--no-corners', action='store_true')
+    ap.add_argument('--only', default='', metavar='NAME,...',
+                    help="only these plants (check_issue3's names: nominal, random#07, "
+                         "corner+++-+--+)")
+    ap.add_argument('--workers', type=int, default=2)
+    args = ap.parse_args(argv)
+    pp, cp = load(args.config)
+    limit = min(pp['torque_limit_Nm'])
+    plants = box_plants(pp, cp, args.plants, args.seed, not args.no_corners)
+    if args.only:
+        names = args.only.split(',')
+        unknown = sorted(set(names) - {name for name, _, _ in plants})
+        if unknown:
+            print(f'failure_bound: no plant named {", ".join(unknown)} (names: nominal, '
+                  f'random#00.., corner + 8 signs)', file=sys.stderr)
+            return 2
+        plants = [p for p in plants if p[0] in names]
+    print(f'peak |u_1| to keep |e_L| <= {TOL:g} rad on [{T_ON:g}, {T_END:g}] s after actuator 2 '
+          f'fails at {T_FAIL:g} s, from exact tracking with equal windups (3.7): lower bound '
+          '(any input) and an input that does it (checked on the plant)')
+    t0 = time.perf_counter()
+    verdicts = []
+    try:
+        for (name, _, _), v in zip(plants, failure_verdicts(plants, cp, args.workers)):
+            verdicts.append(v)
+            print(verdict_line(name, v), flush=True)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    feasible = [name for (name, _, _), v in zip(plants, verdicts) if v.feasible]
+    impossible = [name for (name, _, _), v in zip(plants, verdicts) if v.impossible]
+    print(f'{len(plants)} plants ({time.perf_counter() - t0:.0f} s, {args.workers} processes): '
+          f'{len(feasible)} shown feasible within +/-{limit:g} N m (an input found), '
+          f'{len(impossible)} shown impossible ({", ".join(impossible) or "none"}), '
+          f'{len(plants) - len(feasible) - len(impossible)} undecided')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
