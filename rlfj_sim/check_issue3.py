@@ -17,9 +17,10 @@ Sections (each can be chosen with ``--only``):
   (the loop is unstable on them) and how many do not (saturation is the cause).
   ``--true-model`` also runs the failing plants with the true plant as the controller's model;
   ``--bound`` asks rlfj_sim.startup_bound of each failing plant whether any input within the
-  torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all (about 15 s per plant),
-  and rlfj_sim.failure_bound of each plant that misses the failure figure whether actuator 1
-  alone can bring it within 5e-2 rad by t = 4 s after the paper's equal share (3.7).
+  torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all, and one with equal
+  windups (3.7), and rlfj_sim.failure_bound of each plant that misses the failure figure
+  whether actuator 1 alone can bring it within 5e-2 rad by t = 4 s after the paper's equal
+  share (3.7).
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 * ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
@@ -238,10 +239,19 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     if div and limit:
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
     if bound and len(good) < len(results):
-        print(f"  {bound_split(cp, [p for p in plants if p[0] not in good], div, workers)}")
-        late = {r[0] for r in results if not r[2]['max_e_4_10'] <= 5e-2}
+        failing = [p for p in plants if p[0] not in good]
+        late = [p for p in plants if p[0] in {r[0] for r in results
+                                              if not r[2]['max_e_4_10'] <= 5e-2}]
+        splits = [bound_split(cp, failing, div, workers), bound_split(cp, failing, div, workers,
+                                                                      windup_gap=0.0)]
         if late:
-            print(f"  {failure_split(cp, [p for p in plants if p[0] in late], workers)}")
+            splits.append(failure_split(cp, late, workers))
+        for text, _ in splits:
+            print(f'  {text}')
+        equal_share = sorted(set().union(*(names for _, names in splits)))
+        print(f'  of the {len(failing)} failing, shown impossible for any controller: '
+              f'{len(splits[0][1])}; for any controller whose windups follow (3.7): '
+              f'{len(equal_share)} ({", ".join(equal_share) or "none"})')
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
               '< 1 (none after)')
@@ -312,17 +322,20 @@ def true_model_split(cp: Mapping, plants, workers: int) -> str:
             f'{sum(ok)} meet every figure, {len(ok) - sum(ok)} fail still')
 
 
-def bound_split(cp: Mapping, plants, diverged_names, workers: int) -> str:
+def bound_split(cp: Mapping, plants, diverged_names, workers: int,
+                windup_gap: float | None = None) -> tuple[str, list]:
     """Which failing plants can the start-up figure be met on at all? startup_bound's verdict
-    for each (any input, the plant's torque limit, |e_L| <= 2e-2 rad on [1, 1.3] s from the
-    paper's initial state, windups free): impossible (its lower bound is above the limit), an
-    input that does it found, or undecided."""
+    for each (the plant's torque limit, |e_L| <= 2e-2 rad on [1, 1.3] s from the paper's
+    initial state; windups free, or with ``windup_gap`` 0 equal as the paper's cascade makes
+    them (3.7)): impossible (its lower bound is above the limit), an input that does it found,
+    or undecided. Returns (the line, the names shown impossible)."""
     from rlfj_sim.startup_bound import start_verdicts
-    counts, impossible, limit = _verdict_counts(plants, start_verdicts(plants, cp,
-                                                                       workers=workers))
-    return (f'of the {len(plants)} failing, startup_bound (any input within +/-{limit:g} N m): '
+    counts, impossible, limit = _verdict_counts(
+        plants, start_verdicts(plants, cp, windup_gap=windup_gap, workers=workers))
+    inputs = 'any input' if windup_gap is None else f'windups within {windup_gap:g} rad (3.7)'
+    return (f'of the {len(plants)} failing, startup_bound ({inputs}, within +/-{limit:g} N m): '
             f'{counts}; of the {len(diverged_names)} diverged, '
-            f'{sum(n in impossible for n in diverged_names)} impossible')
+            f'{sum(n in impossible for n in diverged_names)} impossible', impossible)
 
 
 def _verdict_counts(plants, verdicts) -> tuple[str, list, float]:
@@ -335,15 +348,16 @@ def _verdict_counts(plants, verdicts) -> tuple[str, list, float]:
             impossible, min(v.limit for v in verdicts))
 
 
-def failure_split(cp: Mapping, plants, workers: int) -> str:
+def failure_split(cp: Mapping, plants, workers: int) -> tuple[str, list]:
     """Which plants that miss the failure figure could meet it at all after the paper's equal
     share? failure_bound's verdict for each (actuator 1 alone within the plant's limit, |e_L|
     <= 5e-2 rad on [4, 5] s, from exact tracking with equal windups (3.7) when actuator 2
-    fails at 3 s)."""
+    fails at 3 s). Returns (the line, the names shown impossible)."""
     from rlfj_sim.failure_bound import failure_verdicts
-    counts, _, limit = _verdict_counts(plants, list(failure_verdicts(plants, cp, workers)))
+    counts, impossible, limit = _verdict_counts(plants,
+                                                list(failure_verdicts(plants, cp, workers)))
     return (f'of the {len(plants)} missing the failure figure, failure_bound (actuator 1 alone '
-            f'within +/-{limit:g} N m after equal windups (3.7)): {counts}')
+            f'within +/-{limit:g} N m after equal windups (3.7)): {counts}', impossible)
 
 
 def section_two_link(rep: Report, config: Path) -> None:
@@ -409,10 +423,10 @@ def main(argv=None) -> int:
                          "the controller's model (about 5 s per plant)")
     ap.add_argument('--bound', action='store_true',
                     help='robust section: startup_bound\'s verdict on each failing plant '
-                         '(can any input within the torque limit meet the start-up figure?; '
-                         'about 15 s per plant), and failure_bound\'s on each plant that '
-                         'misses the failure figure (can actuator 1 alone recover after the '
-                         'equal share?; 5 to 60 s per plant)')
+                         '(can any input within the torque limit meet the start-up figure, '
+                         'and one with equal windups (3.7)?), and failure_bound\'s on each '
+                         'plant that misses the failure figure (can actuator 1 alone recover '
+                         'after the equal share?); several minutes')
     ap.add_argument('--no-torque-limit', action='store_true',
                     help='robust section: every plant without any torque limit (plant limit and '
                          'command clip off): does the closed loop itself stay stable on it?')
