@@ -38,6 +38,7 @@ import itertools
 import math
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Mapping
 
@@ -329,23 +330,14 @@ def bound_split(cp: Mapping, plants, diverged_names, workers: int,
     initial state; windups free, or with ``windup_gap`` 0 equal as the paper's cascade makes
     them (3.7)): impossible (its lower bound is above the limit), an input that does it found,
     or undecided. Returns (the line, the names shown impossible)."""
-    from rlfj_sim.startup_bound import start_verdicts
-    counts, impossible, limit = _verdict_counts(
-        plants, start_verdicts(plants, cp, windup_gap=windup_gap, workers=workers))
+    from rlfj_sim.startup_bound import start_verdict
+    from rlfj_sim.verdicts import counted_verdicts
+    counts, impossible, limit = counted_verdicts(
+        partial(start_verdict, cp=cp, windup_gap=windup_gap), plants, workers)
     inputs = 'any input' if windup_gap is None else f'windups within {windup_gap:g} rad (3.7)'
     return (f'of the {len(plants)} failing, startup_bound ({inputs}, within +/-{limit:g} N m): '
             f'{counts}; of the {len(diverged_names)} diverged, '
             f'{sum(n in impossible for n in diverged_names)} impossible', impossible)
-
-
-def _verdict_counts(plants, verdicts) -> tuple[str, list, float]:
-    """('K impossible (names), F with an input that does it, U undecided', the names shown
-    impossible, the smallest limit) of the bounds' verdicts on ``plants``."""
-    impossible = [name for (name, _, _), v in zip(plants, verdicts) if v.impossible]
-    feasible = sum(v.feasible for v in verdicts)
-    return (f'{len(impossible)} impossible ({", ".join(impossible) or "none"}), {feasible} with '
-            f'an input that does it, {len(plants) - len(impossible) - feasible} undecided',
-            impossible, min(v.limit for v in verdicts))
 
 
 def failure_split(cp: Mapping, plants, workers: int) -> tuple[str, list]:
@@ -353,9 +345,10 @@ def failure_split(cp: Mapping, plants, workers: int) -> tuple[str, list]:
     share? failure_bound's verdict for each (actuator 1 alone within the plant's limit, |e_L|
     <= 5e-2 rad on [4, 5] s, from exact tracking with equal windups (3.7) when actuator 2
     fails at 3 s). Returns (the line, the names shown impossible)."""
-    from rlfj_sim.failure_bound import failure_verdicts
-    counts, impossible, limit = _verdict_counts(plants,
-                                                list(failure_verdicts(plants, cp, workers)))
+    from rlfj_sim.failure_bound import failure_verdict
+    from rlfj_sim.verdicts import counted_verdicts
+    counts, impossible, limit = counted_verdicts(partial(failure_verdict, cp=cp), plants,
+                                                 workers)
     return (f'of the {len(plants)} missing the failure figure, failure_bound (actuator 1 alone '
             f'within +/-{limit:g} N m after equal windups (3.7)): {counts}', impossible)
 

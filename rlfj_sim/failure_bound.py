@@ -29,15 +29,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
-from pathlib import Path
+from functools import partial
 from typing import Mapping
 
 import numpy as np
 
 from rlfj_control.core.model import model_from_params
-from rlfj_sim.startup_bound import (Start, StartVerdict, box_plants, start_verdict,
-                                    verdict_line)
+from rlfj_sim.startup_bound import Start, StartVerdict, start_verdict
 
 #: the failure of issue 3's scenario and its figure: actuator 2 fails at T_FAIL [s]; |e_L| <=
 #: TOL [rad] from T_ON [s]; the program runs to T_END [s] (a longer horizon only adds
@@ -78,65 +76,20 @@ def failure_verdict(pp: Mapping, cp: Mapping, t_fail: float = T_FAIL, t_on: floa
     return start_verdict(pp, cp, tol, t_on=t_on, t_end=t_end, q_range=Q_RANGE, start=start)
 
 
-def _verdict_job(job) -> StartVerdict:
-    return failure_verdict(*job)
-
-
-def failure_verdicts(plants, cp: Mapping, workers: int = 1):
-    """:func:`failure_verdict` of every plant of ``plants`` [(name, params, scale)], in their
-    order, each as soon as it is known (a generator), over ``workers`` processes."""
-    jobs = [(p, cp) for _, p, _ in plants]
-    if workers <= 1:
-        yield from map(_verdict_job, jobs)
-        return
-    from multiprocessing import Pool
-    with Pool(workers) as pool:
-        yield from pool.imap(_verdict_job, jobs)
-
-
 def main(argv=None) -> int:
-    from rlfj_sim.check_issue3 import load
+    from rlfj_sim.verdicts import add_plant_arguments, chosen_plants, print_verdicts
     ap = argparse.ArgumentParser(prog='failure_bound', description=__doc__.splitlines()[0])
-    ap.add_argument('--config', type=Path,
-                    default=Path(__file__).resolve().parents[1] / 'config' / 'robust.yaml')
-    ap.add_argument('--plants', type=int, default=20)
-    ap.add_argument('--seed', type=int, default=3)
-    ap.add_argument('--no-corners', action='store_true')
-    ap.add_argument('--only', default='', metavar='NAME,...',
-                    help="only these plants (check_issue3's names: nominal, random#07, "
-                         "corner+++-+--+)")
-    ap.add_argument('--workers', type=int, default=2)
+    add_plant_arguments(ap)
     args = ap.parse_args(argv)
-    pp, cp = load(args.config)
-    limit = min(pp['torque_limit_Nm'])
-    plants = box_plants(pp, cp, args.plants, args.seed, not args.no_corners)
-    if args.only:
-        names = args.only.split(',')
-        unknown = sorted(set(names) - {name for name, _, _ in plants})
-        if unknown:
-            print(f'failure_bound: no plant named {", ".join(unknown)} (names: nominal, '
-                  f'random#00.., corner + 8 signs)', file=sys.stderr)
-            return 2
-        plants = [p for p in plants if p[0] in names]
+    chosen = chosen_plants(args, 'failure_bound')
+    if chosen is None:
+        return 2
+    _, cp, plants = chosen
     print(f'peak |u_1| to keep |e_L| <= {TOL:g} rad on [{T_ON:g}, {T_END:g}] s after actuator 2 '
           f'fails at {T_FAIL:g} s, from exact tracking with equal windups (3.7): lower bound '
           '(any input) and an input that does it (checked on the plant)')
-    t0 = time.perf_counter()
-    verdicts = []
-    try:
-        for (name, _, _), v in zip(plants, failure_verdicts(plants, cp, args.workers)):
-            verdicts.append(v)
-            print(verdict_line(name, v), flush=True)
-    except ValueError as exc:
-        print(exc, file=sys.stderr)
-        return 2
-    feasible = [name for (name, _, _), v in zip(plants, verdicts) if v.feasible]
-    impossible = [name for (name, _, _), v in zip(plants, verdicts) if v.impossible]
-    print(f'{len(plants)} plants ({time.perf_counter() - t0:.0f} s, {args.workers} processes): '
-          f'{len(feasible)} shown feasible within +/-{limit:g} N m (an input found), '
-          f'{len(impossible)} shown impossible ({", ".join(impossible) or "none"}), '
-          f'{len(plants) - len(feasible) - len(impossible)} undecided')
-    return 0
+    verdict = partial(failure_verdict, cp=cp)
+    return 2 if print_verdicts(verdict, plants, args.workers, 'failure_bound') is None else 0
 
 
 if __name__ == '__main__':

@@ -95,6 +95,14 @@ class Plant:
         """(q, dq, q_m1, dq_m1, q_m2, dq_m2), views of the state, each (..., n)."""
         return split_state(self.x, self.n)
 
+    def start_at(self, t: float, x, failed: tuple = ()) -> None:
+        """Put the plant in state ``x`` (..., 6 n) at the sample nearest to t [s], with the
+        actuators ``failed`` (1, 2) of every joint giving no torque from then on."""
+        self.x = np.array(np.broadcast_to(x, self.x.shape), dtype=float)
+        self.k = int(round(t / self.dt))
+        for a in failed:
+            self.failed[a - 1] = True
+
     def request_fault(self, action: 'FaultAction') -> None:
         """Fail (or restore) an actuator from the first step at or after ``action.at_time``
         [s]; a time already past takes effect at the next step."""

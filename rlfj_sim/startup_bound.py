@@ -34,9 +34,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from dataclasses import dataclass, field
-from pathlib import Path
+from functools import partial
 from typing import Mapping
 
 import numpy as np
@@ -145,10 +144,7 @@ def _open_loop(pp, cp, u, dt, t_on, t_end, start: Start) -> tuple[float, float]:
     ``start`` (its failed actuators give no torque)."""
     from rlfj_sim.plant import Plant
     plant = Plant.from_params(dict(pp, torque_limit_Nm=[1e9, 1e9]))
-    plant.x = np.array(start.x0, dtype=float)
-    plant.k = int(round(start.t0 / plant.dt))
-    for a in start.failed:
-        plant.failed[a - 1, 0] = True
+    plant.start_at(start.t0, start.x0, start.failed)
     q_ref = trajectory_from_params(cp)
     hold = int(round(dt / plant.dt))
     err = 0.0
@@ -398,32 +394,6 @@ def verdict_line(name: str, v: StartVerdict) -> str:
             f'(max |e_L| {v.err:.4f} rad{"" if v.err <= v.tol else ", not within tol"}){tight}')
 
 
-def box_plants(pp: Mapping, cp: Mapping, count: int, seed: int, corners: bool) -> list:
-    """[(name, params, scale)]: the nominal plant, check_issue3's ``count`` plants drawn with
-    ``seed`` and (``corners``) the corners of the controller's box."""
-    from rlfj_control.core.bounds import Box
-    from rlfj_sim.check_issue3 import corner_plants, random_plants
-    box = Box.from_params(cp)
-    return [('nominal', pp, None)] + random_plants(pp, count, seed, box) \
-        + (corner_plants(pp, box) if corners else [])
-
-
-def _start_verdict_job(job) -> StartVerdict:
-    return start_verdict(*job)
-
-
-def start_verdicts(plants, cp: Mapping, tol: float = 2e-2, windup_gap: float | None = None,
-                   workers: int = 1) -> list[StartVerdict]:
-    """:func:`start_verdict` of every plant of ``plants`` [(name, params, scale)], over
-    ``workers`` processes."""
-    jobs = [(p, cp, tol, windup_gap) for _, p, _ in plants]
-    if workers <= 1:
-        return [_start_verdict_job(j) for j in jobs]
-    from multiprocessing import Pool
-    with Pool(workers) as pool:
-        return pool.map(_start_verdict_job, jobs)
-
-
 def _matrix(rows, nv):
     from scipy import sparse
     r = [i for i, row in enumerate(rows) for _ in row]
@@ -433,43 +403,24 @@ def _matrix(rows, nv):
 
 
 def main(argv=None) -> int:
-    from rlfj_sim.check_issue3 import load
+    from rlfj_sim.verdicts import add_plant_arguments, chosen_plants, print_verdicts
     ap = argparse.ArgumentParser(prog='startup_bound', description=__doc__.splitlines()[0])
-    ap.add_argument('--config', type=Path,
-                    default=Path(__file__).resolve().parents[1] / 'config' / 'robust.yaml')
+    add_plant_arguments(ap)
     ap.add_argument('--tol', type=float, default=2e-2, help='|e_L| bound from t_on [rad]')
-    ap.add_argument('--plants', type=int, default=20)
-    ap.add_argument('--seed', type=int, default=3)
-    ap.add_argument('--no-corners', action='store_true')
     ap.add_argument('--windup-gap', type=float, default=None, metavar='RAD',
                     help='also keep |z_1 - z_2| <= RAD (0: the equal windups of the paper\'s '
                          'cascade, (3.7)); default: windups free')
     args = ap.parse_args(argv)
-    pp, cp = load(args.config)
-    limit = min(pp['torque_limit_Nm'])
-    plants = box_plants(pp, cp, args.plants, args.seed, not args.no_corners)
-    t0 = time.perf_counter()
-    rows = []
+    chosen = chosen_plants(args, 'startup_bound')
+    if chosen is None:
+        return 2
+    _, cp, plants = chosen
     gap = args.windup_gap
     print(f'peak rotor torque to keep |e_L| <= {args.tol:g} rad on [1, 1.3] s from the '
           'initial state: lower bound (any input) and an input that does it (checked on the '
           'plant)' + ('' if gap is None else f'; windups within {gap:g} rad of each other'))
-    for name, p, _ in plants:
-        try:
-            v = start_verdict(p, cp, args.tol, windup_gap=gap)
-        except ValueError as exc:
-            print(exc, file=sys.stderr)
-            return 2
-        rows.append((name, v))
-        print(verdict_line(name, v), flush=True)
-    feasible = sum(v.feasible for _, v in rows)
-    impossible = sum(v.impossible for _, v in rows)
-    top = max(rows, key=lambda r: r[1].low)
-    print(f'{len(rows)} plants ({time.perf_counter() - t0:.0f} s): {feasible} shown '
-          f'feasible within +/-{limit:g} N m (an input found), {impossible} shown '
-          f'impossible (bound above the limit), {len(rows) - feasible - impossible} '
-          f'undecided; largest lower bound {top[1].low:.2f} N m ({top[0]})')
-    return 0
+    verdict = partial(start_verdict, cp=cp, tol=args.tol, windup_gap=gap)
+    return 2 if print_verdicts(verdict, plants, args.workers, 'startup_bound') is None else 0
 
 
 if __name__ == '__main__':

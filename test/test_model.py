@@ -75,6 +75,17 @@ def test_failed_rotor_turns_freely(plant_params):
     assert abs(plant.blocks()[5][0] - dqm2_0[0]) > 1e-3
 
 
+def test_start_at_puts_the_plant_at_a_time_and_state_with_an_actuator_failed(plant_params):
+    plant = Plant.from_params(plant_params)
+    x0 = np.array([1.2, 0.3, 1.5, 0.0, 1.6, 0.1])
+    plant.start_at(3.0, x0, failed=(2,))
+    assert plant.t == 3.0 and plant.blocks()[0][0] == 1.2
+    x0[0] = 0.0                                   # the plant holds its own copy
+    plant.step(np.array([5.0]), np.array([5.0]))
+    assert plant.t == 3.001 and plant.blocks()[0][0] > 1.2
+    assert plant.applied[0][0] == 5.0 and plant.applied[1][0] == 0.0
+
+
 def test_time_is_k_dt_without_drift(plant_params):
     plant = Plant.from_params(plant_params)
     for _ in range(3000):
