@@ -52,6 +52,7 @@ from rlfj_sim.batch import draw_scales, gain_row, simulate_batch
 from rlfj_sim.offline import Trace, paper_failure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
+ROBUST_CONFIG = ROOT / 'config' / 'robust.yaml'   # the second config (section robust)
 DIVERGED = 1.0      # |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the
                     # +/-50 N m limit keeps a run that lost tracking finite)
 
@@ -400,7 +401,7 @@ def section_ros(rep: Report, config: Path, tag: str) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='check_issue3', description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path, default=ROOT / 'config' / 'tuned.yaml')
-    ap.add_argument('--robust-config', type=Path, default=ROOT / 'config' / 'robust.yaml',
+    ap.add_argument('--robust-config', type=Path, default=ROBUST_CONFIG,
                     help='config for the robustness and baseline sections (default: '
                          'config/robust.yaml, the second config; --config is for the '
                          'nominal figures)')

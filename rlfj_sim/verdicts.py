@@ -15,8 +15,6 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator, Mapping, Sequence
 
-ROBUST_CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'robust.yaml'
-
 
 def box_plants(pp: Mapping, cp: Mapping, count: int, seed: int, corners: bool) -> list:
     """[(name, params, scale)]: the nominal plant, check_issue3's ``count`` plants drawn with
@@ -31,6 +29,7 @@ def box_plants(pp: Mapping, cp: Mapping, count: int, seed: int, corners: bool) -
 def add_plant_arguments(ap: argparse.ArgumentParser) -> None:
     """--config, --plants, --seed, --no-corners, --only, --workers: the plants of
     :func:`chosen_plants` and the processes of :func:`plant_verdicts`."""
+    from rlfj_sim.check_issue3 import ROBUST_CONFIG
     ap.add_argument('--config', type=Path, default=ROBUST_CONFIG,
                     help='parameters YAML: the plant, and the box of its controller '
                          '(default config/robust.yaml)')
