@@ -244,6 +244,8 @@ def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[st
     there are fewer rows than workers, split over ``workers`` processes."""
     import multiprocessing as mp
     import time
+
+    from rlfj_sim.pool import default_signals
     rows, scales = np.asarray(rows, float), np.asarray(scales, float)
     axis = 0 if len(rows) >= workers else 1
     chunks = np.array_split(rows if axis == 0 else scales,
@@ -251,7 +253,8 @@ def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[st
     ctx = mp.get_context('fork')
     progress = ctx.Array('q', len(chunks), lock=False)
     reported = 0
-    with ctx.Pool(len(chunks), initializer=_worker_init, initargs=(progress,)) as pool:
+    with ctx.Pool(len(chunks), initializer=default_signals,
+                  initargs=(_worker_init, progress)) as pool:
         jobs = [pool.apply_async(_worker_run, (i, pp, cp, *((chunk, scales) if axis == 0
                                                            else (rows, chunk)), list(faults)))
                 for i, chunk in enumerate(chunks)]

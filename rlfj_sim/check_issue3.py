@@ -307,8 +307,7 @@ def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
             ' do not (saturation)')
 
 
-def _true_model_pair(job) -> bool:
-    plant, cp = job
+def _meets_with_true_model(plant: Mapping, cp: Mapping) -> bool:
     return meets_figures(*pair(dict(plant), dict(cp, **{k: plant[k] for k in UNCERTAIN})))
 
 
@@ -317,9 +316,8 @@ def true_model_split(cp: Mapping, plants, workers: int) -> str:
     the true plant (its uncertain parameters; the bounds stay relative, around them): one that
     then meets every figure fails through what the controller does not know, one that does
     not fails through its gains, its start-up or the actuators' torque."""
-    from multiprocessing import Pool
-    with Pool(workers) as pool:
-        ok = pool.map(_true_model_pair, [(p, cp) for _, p, _ in plants])
+    from rlfj_sim.verdicts import plant_verdicts
+    ok = list(plant_verdicts(partial(_meets_with_true_model, cp=cp), plants, workers))
     return (f'of the {len(plants)} failing, with the true plant as the controller\'s model: '
             f'{sum(ok)} meet every figure, {len(ok) - sum(ok)} fail still')
 

@@ -61,15 +61,10 @@ def chosen_plants(args: argparse.Namespace, prog: str) -> tuple[dict, dict, list
 
 def plant_verdicts(verdict: Callable, plants: Sequence, workers: int = 1) -> Iterator:
     """``verdict(params)`` of every plant of ``plants`` [(name, params, scale)], in their order,
-    each as soon as it is known (a generator), over ``workers`` processes (``verdict`` must
-    pickle: a module-level function, or a functools.partial of one)."""
-    params = [p for _, p, _ in plants]
-    if workers <= 1:
-        yield from map(verdict, params)
-        return
-    from multiprocessing import Pool
-    with Pool(workers) as pool:
-        yield from pool.imap(verdict, params)
+    each as soon as it is known (a generator), over ``workers`` processes
+    (:func:`rlfj_sim.pool.ordered_map`)."""
+    from rlfj_sim.pool import ordered_map
+    return ordered_map(verdict, [p for _, p, _ in plants], workers)
 
 
 def verdict_counts(plants: Sequence, verdicts: Sequence) -> tuple[str, list, float]:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import RobustLaw, make_law
@@ -20,10 +21,16 @@ from rlfj_msgs.srv import ActuatorFault
 
 from conftest import CONFIG
 
+# No rclpy signal handlers in pytest's process (as conftest's ros_node): they would outlive the
+# test, and a worker process forked later (rlfj_sim.pool) would inherit a SIGTERM that does not
+# stop it.
+NO_HANDLERS = SignalHandlerOptions.NO
+
 
 @pytest.fixture
 def ros():
-    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'paper.yaml')])
+    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'paper.yaml')],
+               signal_handler_options=NO_HANDLERS)
     yield
     rclpy.try_shutdown()
 
@@ -102,7 +109,8 @@ def test_controller_parameter_change_is_validated_and_applied_between_samples(co
 
 @pytest.fixture
 def tuned_controller():
-    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'tuned.yaml')])
+    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'tuned.yaml')],
+               signal_handler_options=NO_HANDLERS)
     node = ControllerNode()
     yield node
     node.destroy_node()

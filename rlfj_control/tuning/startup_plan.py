@@ -252,17 +252,15 @@ def oracle(pp: dict, cp: dict, args) -> None:
     plant of check_issue3's set gets the plan the LP makes for it alone (the limits and tail of
     the command line); then both scenarios run under that plan. An upper bound on what any
     plant-adaptive plan of this family could do with the config's loop."""
-    from multiprocessing import Pool
-
     from rlfj_sim.check_issue3 import batch_pairs, corner_plants, meets_figures, random_plants
+    from rlfj_sim.pool import ordered_map
     box = Box.from_params(cp)
     plants = random_plants(pp, 20, 3, box) + corner_plants(pp, box)
     t0 = time.perf_counter()
     failing = [r[0] for r in batch_pairs(pp, cp, plants, 2) if not meets_figures(r[1], r[2])]
     jobs = [(name, pp, cp, p, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
             for name, p, _ in plants if name in failing]
-    with Pool(2) as pool:
-        rows = pool.map(_own_plan_run, jobs)
+    rows = list(ordered_map(_own_plan_run, jobs, 2))
     for name, peak, both, fail in rows:
         print(f'  {name:16s} own plan peak {peak:6.1f} N m: '
               f"{'meets' if meets_figures(both, fail) else 'fails'} the figures (both "
