@@ -316,8 +316,9 @@ def true_model_split(cp: Mapping, plants, workers: int) -> str:
     the true plant (its uncertain parameters; the bounds stay relative, around them): one that
     then meets every figure fails through what the controller does not know, one that does
     not fails through its gains, its start-up or the actuators' torque."""
-    from rlfj_sim.verdicts import plant_verdicts
-    ok = list(plant_verdicts(partial(_meets_with_true_model, cp=cp), plants, workers))
+    from rlfj_sim.pool import ordered_map
+    ok = list(ordered_map(partial(_meets_with_true_model, cp=cp), [p for _, p, _ in plants],
+                          workers))
     return (f'of the {len(plants)} failing, with the true plant as the controller\'s model: '
             f'{sum(ok)} meet every figure, {len(ok) - sum(ok)} fail still')
 

@@ -35,7 +35,7 @@ from typing import Mapping
 import numpy as np
 
 from rlfj_control.core.model import model_from_params
-from rlfj_sim.startup_bound import Start, StartVerdict, start_verdict
+from rlfj_sim.startup_bound import Start, StartVerdict, require_sin_link, start_verdict
 
 #: the failure of issue 3's scenario and its figure: actuator 2 fails at T_FAIL [s]; |e_L| <=
 #: TOL [rad] from T_ON [s]; the program runs to T_END [s] (a longer horizon only adds
@@ -50,9 +50,7 @@ def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
     (5.2) exactly with equal windups z_1 = z_2 = z (3.7), z_i = q_mi - q / gamma_i (3.5): from
     (2.1) with the link disturbance T_L (5.3), (K_bar_1 + K_bar_2) z = M ddq_d + m g L sin q_d
     + T_L(t), and its time derivative for the windup rate."""
-    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
-            or pp['gravity_convention'] != 'sin':
-        raise ValueError("failure_bound: a single-link plant with gravity_convention 'sin'")
+    require_sin_link(pp, 'failure_bound')
     model = model_from_params(pp)
     a, w, c = cp['qd_amplitude_rad'][0], cp['qd_frequency_rad_s'][0], cp['qd_offset_rad'][0]
     q, dq = c + a * math.sin(w * t), a * w * math.cos(w * t)

@@ -63,6 +63,14 @@ def initial_start(pp: Mapping) -> Start:
     return Start(0.0, (q0, dq0, q0 / gam[0], dq0 / gam[0], q0 / gam[1], dq0 / gam[1]))
 
 
+def require_sin_link(pp: Mapping, prog: str) -> None:
+    """ValueError naming ``prog`` unless ``pp`` is a single link with the 'sin' gravity
+    convention, the only plant the programs cover (m g L sin q relaxed on [0, pi])."""
+    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
+            or pp['gravity_convention'] != 'sin':
+        raise ValueError(f"{prog}: a single-link plant with gravity_convention 'sin'")
+
+
 def _linear_part(pp: Mapping) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of dx/dt = A x + B w for one joint with gravity off, w = (u1, u2, T_L, T_m1,
     T_m2): columns of the model's own derivative (exactly linear without gravity)."""
@@ -221,9 +229,7 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None, start=None
     position; ('around', a): m g L sin linearised about the mid positions a (N,), |q_mid - a|
     <= 0.1 rad; ('any',): |g| <= m g L, which holds for any q."""
     from scipy.linalg import expm
-    if len(pp['joints']) != 1 or pp.get('model', 'single_link') != 'single_link' \
-            or pp['gravity_convention'] != 'sin':
-        raise ValueError("startup_bound: a single-link plant with gravity_convention 'sin'")
+    require_sin_link(pp, 'startup_bound')
     start = start or initial_start(pp)
     N = int(round((t_end - start.t0) / dt))
     m, L, g0 = pp['link_mass_kg'][0], pp['link_length_m'][0], pp['gravity_mps2']
