@@ -307,20 +307,33 @@ def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
             ' do not (saturation)')
 
 
-def _meets_with_true_model(plant: Mapping, cp: Mapping) -> bool:
-    return meets_figures(*pair(dict(plant), dict(cp, **{k: plant[k] for k in UNCERTAIN})))
+def _true_model_verdicts(plant: Mapping, cp: Mapping) -> tuple[bool, bool]:
+    """Does the plant meet every figure with itself as the controller's model, under the
+    config's start-up plan and under the plan startup_plan's LP makes for it alone?"""
+    from rlfj_control.tuning.startup_plan import own_plan
+    model = dict(cp, **{k: plant[k] for k in UNCERTAIN})  # the bounds stay relative, around it
+    snap, _ = own_plan(model, dict(plant))
+    return (meets_figures(*pair(dict(plant), model)),
+            meets_figures(*pair(dict(plant), dict(model, startup_shape='snap',
+                                                  startup_snap=snap))))
 
 
 def true_model_split(cp: Mapping, plants, workers: int) -> str:
-    """Is model uncertainty what fails the plants? Run them with the controller's model set to
-    the true plant (its uncertain parameters; the bounds stay relative, around them): one that
-    then meets every figure fails through what the controller does not know, one that does
-    not fails through its gains, its start-up or the actuators' torque."""
+    """Is what the controller does not know what fails the plants? Run them with the
+    controller's model set to the true plant, first under the config's start-up plan, then
+    under a plan made for the plant (:func:`rlfj_control.tuning.startup_plan.own_plan`): one
+    that then meets every figure fails through what the controller does not know (the model,
+    and the plant the shared plan must serve), one that does not fails through its gains, its
+    share of the load or the actuators' torque."""
     from rlfj_sim.pool import ordered_map
-    ok = list(ordered_map(partial(_meets_with_true_model, cp=cp), [p for _, p, _ in plants],
-                          workers))
+    rows = list(ordered_map(partial(_true_model_verdicts, cp=cp), [p for _, p, _ in plants],
+                            workers))
+    still = [name for (name, _, _), row in zip(plants, rows) if not any(row)]
     return (f'of the {len(plants)} failing, with the true plant as the controller\'s model: '
-            f'{sum(ok)} meet every figure, {len(ok) - sum(ok)} fail still')
+            f'{sum(r[0] for r in rows)} meet every figure; with a start-up plan made for it as '
+            f'well (startup_plan\'s LP): {sum(r[1] for r in rows)}; with either, '
+            f'{len(plants) - len(still)} meet and {len(still)} fail still'
+            + (f" ({', '.join(still)})" if still else ''))
 
 
 def bound_split(cp: Mapping, plants, diverged_names, workers: int,
@@ -413,7 +426,8 @@ def main(argv=None) -> int:
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--true-model', action='store_true',
                     help="robust section: run the failing plants again with the true plant as "
-                         "the controller's model (about 5 s per plant)")
+                         "the controller's model, under the config's start-up plan and under one "
+                         "made for the plant (about 10 s per plant)")
     ap.add_argument('--bound', action='store_true',
                     help='robust section: startup_bound\'s verdict on each failing plant '
                          '(can any input within the torque limit meet the start-up figure, '

@@ -336,17 +336,19 @@ def test_integral_gain_within_the_link_loop_bound_keeps_the_heavy_corners_stable
 
 
 def test_true_model_split_reruns_with_the_plant_as_the_model():
-    """check_issue3 --true-model: corner++------ (heavy link, light rotors, soft springs), which
-    robust.yaml fails, meets every figure with its own parameters as the model; corner++++----
-    (heavy link and rotors, soft springs) fails still: its failure is not the model's."""
+    """check_issue3 --true-model: corner+++---+- (heavy link, J_1 heavy, K_1 stiff, K_2 soft),
+    which robust.yaml fails, fails still with its own parameters as the model under the shared
+    start-up plan, and meets every figure once the plan is made for it too; corner++++----
+    (heavy link and rotors, soft springs; no input within the limit serves it) fails both ways."""
     from rlfj_sim.check_issue3 import corner_plants, true_model_split
     pp = node_params(CONFIG / 'robust.yaml', 'plant')
     cp = node_params(CONFIG / 'robust.yaml', 'controller')
     corners = [c for c in corner_plants(pp, bnd.Box.from_params(cp))
-               if c[0] in ('corner++------', 'corner++++----')]
+               if c[0] in ('corner+++---+-', 'corner++++----')]
     text = true_model_split(cp, corners, 2)
-    assert text.endswith('with the true plant as the controller\'s model: 1 meet every figure, '
-                         '1 fail still'), text
+    assert text.endswith("with the true plant as the controller's model: 0 meet every figure; "
+                         "with a start-up plan made for it as well (startup_plan's LP): 1; with "
+                         'either, 1 meet and 1 fail still (corner++++----)'), text
 
 
 def test_check_without_torque_limit_runs_every_plant_unclipped(capsys):

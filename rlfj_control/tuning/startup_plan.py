@@ -41,6 +41,10 @@ from rlfj_control.core.startup import derivatives, end_conditions, knot_values
 LATE_S = 0.97           # the torque after this is held to --late-limit-Nm
 LATE_WEIGHT = 5.0
 GRID = 401              # time points of the inverse dynamics on [0, T]
+KNOTS = 40              # snap values of a plan (--knots)
+LIMIT_NM = 44.0         # the torque target of the design (--limit-Nm) [N m]
+LATE_LIMIT_NM = 30.0    # ... after LATE_S (--late-limit-Nm) [N m]
+TAIL_RAD = 0.01         # |e_s| on [1 s, startup_s] (--tail-rad) [rad]
 
 
 def design_plants(pp: dict, box: Box, count: int, seed: int) -> list[dict]:
@@ -236,29 +240,37 @@ def compare(pp: dict, cp: dict, knots: int, psi_s: float) -> None:
         print(f'{label}: peak rotor torque [N m] of {len(peak)} plants: {counts}')
 
 
+def own_plan(cp: dict, plant: dict, knots: int = KNOTS, limit: float = LIMIT_NM,
+             late_limit: float = LATE_LIMIT_NM, tail: float = TAIL_RAD) -> tuple[list, float]:
+    """The plan the LP makes for ``plant`` alone (its parameters, the start-up and q_d of
+    ``cp``): (its snap values, the peak rotor torque along it on that plant [N m]). What a
+    start-up that knew the plant could follow."""
+    prob = Problem(plant, cp, [plant], knots)
+    snap = design(prob, knots, limit, late_limit, tail, log=lambda *a: None)
+    return [float(v) for v in snap], float(np.abs(prob.torques(snap)[0]).max())
+
+
 def _own_plan_run(job) -> tuple:
     """One plant of :func:`oracle`: its own plan, then both scenarios under it."""
     from rlfj_sim.check_issue3 import pair
-    name, pp, cp, plant, knots, limit, late_limit, tail = job
-    prob = Problem(pp, cp, [plant], knots)
-    snap = design(prob, knots, limit, late_limit, tail, log=lambda *a: None)
-    peak = float(np.abs(prob.torques(snap)[0]).max())
-    both, fail = pair(dict(plant), dict(cp, startup_snap=[float(v) for v in snap]))
+    name, cp, plant, knots, limit, late_limit, tail = job
+    snap, peak = own_plan(cp, plant, knots, limit, late_limit, tail)
+    both, fail = pair(dict(plant), dict(cp, startup_snap=snap))
     return name, peak, both, fail
 
 
 def oracle(pp: dict, cp: dict, args) -> None:
     """Would a start-up made for the plant rescue the plants the config fails? Each failing
     plant of check_issue3's set gets the plan the LP makes for it alone (the limits and tail of
-    the command line); then both scenarios run under that plan. An upper bound on what any
-    plant-adaptive plan of this family could do with the config's loop."""
+    the command line); then both scenarios run under that plan, the controller keeping its
+    nominal model (``check_issue3 --true-model`` gives it the plant as its model as well)."""
     from rlfj_sim.check_issue3 import batch_pairs, corner_plants, meets_figures, random_plants
     from rlfj_sim.pool import ordered_map
     box = Box.from_params(cp)
     plants = random_plants(pp, 20, 3, box) + corner_plants(pp, box)
     t0 = time.perf_counter()
     failing = [r[0] for r in batch_pairs(pp, cp, plants, 2) if not meets_figures(r[1], r[2])]
-    jobs = [(name, pp, cp, p, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
+    jobs = [(name, cp, p, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
             for name, p, _ in plants if name in failing]
     rows = list(ordered_map(_own_plan_run, jobs, 2))
     for name, peak, both, fail in rows:
@@ -277,10 +289,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='startup_plan', description=__doc__.splitlines()[0])
     ap.add_argument('--config', type=Path,
                     default=Path(__file__).resolve().parents[2] / 'config' / 'robust.yaml')
-    ap.add_argument('--knots', type=int, default=40)
-    ap.add_argument('--limit-Nm', type=float, default=44.0)
-    ap.add_argument('--late-limit-Nm', type=float, default=30.0)
-    ap.add_argument('--tail-rad', type=float, default=0.01)
+    ap.add_argument('--knots', type=int, default=KNOTS)
+    ap.add_argument('--limit-Nm', type=float, default=LIMIT_NM)
+    ap.add_argument('--late-limit-Nm', type=float, default=LATE_LIMIT_NM)
+    ap.add_argument('--tail-rad', type=float, default=TAIL_RAD)
     ap.add_argument('--plants', type=int, default=100)
     ap.add_argument('--seed', type=int, default=101)
     ap.add_argument('--compare', action='store_true',
