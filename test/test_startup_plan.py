@@ -100,3 +100,24 @@ def test_design_lp_lowers_the_excess_and_gives_a_plan_at_rest():
     start = design(prob, 12, 30.0, 20.0, 0.01, iterations=0, log=lambda *_: None)
     assert (_excess(prob, prob.torques(snap)[0], 30.0, 20.0)
             < _excess(prob, prob.torques(start)[0], 30.0, 20.0))
+
+
+def test_length_plan_serves_its_length_and_knows_it():
+    """startup_plan --by-length: the plan made over the box at L = 1.5 m (the length known,
+    the other seven parameters uncertain; its 128 corners, 10 knots) ends at rest and asks the
+    median corner of that length for less peak rotor torque than the shipped plan; the length
+    must lie in the longer half of the box."""
+    from rlfj_control.tuning.startup_plan import Problem, design_plants, length_plan, main
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    snap = length_plan(pp, cp, 1.5, 0, 101, 10, 44.0, 30.0, 0.01)
+    SnapPlan(snap)
+    rest = [k for k in cp['uncertain_parameters'] if k != 'link_length_m']
+    long_pp = dict(pp, link_length_m=[1.5])
+    long_cp = dict(cp, link_length_m=[1.5], uncertain_parameters=rest)
+    corners = design_plants(long_pp, Box.from_params(long_cp), 0, 101)
+    peaks = [np.median(np.abs(Problem(long_pp, long_cp, corners, len(s)).torques(
+        np.asarray(s))[0]).max(axis=(1, 2))) for s in (snap, STARTUP_SNAP)]
+    assert len(corners) == 128 and peaks[0] < peaks[1] - 1.0, peaks
+    with pytest.raises(SystemExit, match=r'lengths within \(1, 1.5\] m'):
+        main(['--by-length', '0.8,1.5'])

@@ -2,7 +2,7 @@
 
     python -m rlfj_control.tuning.startup_plan [--config config/robust.yaml] [--knots 40]
            [--limit-Nm 44] [--late-limit-Nm 30] [--tail-rad 0.01] [--plants 100] [--seed 101]
-           [--compare | --oracle]
+           [--compare | --oracle | --by-length L1,L2,...]
 
 What the plan must do (rlfj_control.core.startup): the plant starts at zero windup, falling; the
 law tracks q_d' = q_d - e_s, and along q_d' the rotor torques are fixed by the plant (inverse
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from functools import partial
 import sys
 import time
 from pathlib import Path
@@ -284,6 +285,64 @@ def oracle(pp: dict, cp: dict, args) -> None:
           f'({time.perf_counter() - t0:.0f} s)')
 
 
+def length_plan(pp: dict, cp: dict, length: float, count: int, seed: int, knots: int,
+                limit: float, late_limit: float, tail: float) -> list:
+    """The plan the LP makes over the box's plants of one link length [m] (the box with the
+    length known, every other parameter of ``uncertain_parameters`` still uncertain): what a
+    controller that had measured the length could follow."""
+    rest = [k for k in cp['uncertain_parameters'] if k != 'link_length_m']
+    ppL = dict(pp, link_length_m=[length])
+    cpL = dict(cp, link_length_m=[length], uncertain_parameters=rest)
+    prob = Problem(ppL, cpL, design_plants(ppL, Box.from_params(cpL), count, seed), knots)
+    return [float(v) for v in design(prob, knots, limit, late_limit, tail, log=lambda *a: None)]
+
+
+def _length_run(job) -> tuple:
+    """One plant of :func:`by_length`: the model's length set to the plant's, the plan
+    interpolated in the length, then both scenarios."""
+    from rlfj_sim.check_issue3 import meets_figures, pair
+    name, cp, plant, lengths, plans = job
+    L = plant['link_length_m'][0]
+    snap = [float(np.interp(L, lengths, plans[:, k])) for k in range(plans.shape[1])]
+    return name, meets_figures(*pair(dict(plant), dict(cp, link_length_m=[L],
+                                                       startup_snap=snap)))
+
+
+def by_length(pp: dict, cp: dict, args) -> None:
+    """Would a controller that measured the link length at the start (the link falls at g / L
+    from zero windup) serve more plants? Plans for the lengths of ``--by-length`` (each over
+    the box at that length), the config's plan at the nominal length; every plant of
+    check_issue3's set that is longer than nominal runs with that length as the model's and
+    the plan interpolated in it (an exact measurement), against the config as it is."""
+    from rlfj_sim.check_issue3 import batch_pairs, corner_plants, meets_figures, random_plants
+    from rlfj_sim.pool import ordered_map
+    box = Box.from_params(cp)
+    nominal = pp['link_length_m'][0]
+    lengths = sorted(args.by_length)
+    if pp['model'] != 'single_link' or not nominal < lengths[0] <= lengths[-1] <= \
+            nominal * (1.0 + box.length) + 1e-12:
+        raise SystemExit(f'startup_plan: --by-length needs a single link and lengths within '
+                         f'({nominal:g}, {nominal * (1.0 + box.length):g}] m, the longer half '
+                         f'of the box; got {lengths}')
+    t0 = time.perf_counter()
+    designed = ordered_map(partial(length_plan, pp, cp, count=args.plants, seed=args.seed,
+                                   knots=args.knots, limit=args.limit_Nm,
+                                   late_limit=args.late_limit_Nm, tail=args.tail_rad),
+                           lengths, 2)
+    plans = np.array([cp['startup_snap'], *designed])
+    print(f'plans for link lengths {[nominal] + lengths} m designed '
+          f'({time.perf_counter() - t0:.0f} s)')
+    plants = [r for r in random_plants(pp, 20, 3, box) + corner_plants(pp, box)
+              if r[1]['link_length_m'][0] > nominal]
+    before = {r[0] for r in batch_pairs(pp, cp, plants, 2) if meets_figures(r[1], r[2])}
+    jobs = [(name, cp, p, [nominal] + lengths, plans) for name, p, _ in plants]
+    after = {name for name, ok in ordered_map(_length_run, jobs, 2) if ok}
+    print(f'{len(plants)} plants longer than {nominal:g} m: {len(before)} meet every figure '
+          f'with the config, {len(after)} with the measured length and its plan; gained '
+          f"{sorted(after - before) or 'none'}, lost {sorted(before - after) or 'none'} "
+          f'({time.perf_counter() - t0:.0f} s)')
+
+
 def main(argv=None) -> int:
     from rlfj_sim.check_issue3 import load
     ap = argparse.ArgumentParser(prog='startup_plan', description=__doc__.splitlines()[0])
@@ -302,8 +361,16 @@ def main(argv=None) -> int:
     ap.add_argument('--oracle', action='store_true',
                     help="no design: each plant of check_issue3's set that the config fails "
                          'gets the plan made for it alone, then runs under it (about 6 min)')
+    ap.add_argument('--by-length', type=lambda v: [float(x) for x in v.split(',')],
+                    metavar='L1,L2,...',
+                    help='no design of the shared plan: plans for these link lengths [m], then '
+                         "check_issue3's longer plants with the length measured (about 7 min "
+                         'for 1.25,1.5)')
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
+    if args.by_length:
+        by_length(pp, cp, args)
+        return 0
     if args.compare:
         compare(pp, cp, args.knots, args.psi_s)
         return 0
