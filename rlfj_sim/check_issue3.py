@@ -53,6 +53,7 @@ from rlfj_sim.offline import Trace, paper_failure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUST_CONFIG = ROOT / 'config' / 'robust.yaml'   # the second config (section robust)
+RANDOM_PLANTS, SEED = 20, 3  # the acceptance's plants drawn in the box, and their seed
 DIVERGED = 1.0      # |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the
                     # +/-50 N m limit keeps a run that lost tracking finite)
 
@@ -144,6 +145,12 @@ def corner_plants(pp: Mapping, box: Box):
         tag = ''.join({1: '+', -1: '-', 0: '0'}[sign.get(name, 0)] for name in UNCERTAIN)
         out.append((f'corner{tag}', p, scale))
     return out
+
+
+def acceptance_plants(pp: Mapping, box: Box):
+    """The robustness section's plants by default: RANDOM_PLANTS drawn with SEED, then the
+    box's corners."""
+    return random_plants(pp, RANDOM_PLANTS, SEED, box) + corner_plants(pp, box)
 
 
 def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int) -> list[tuple[str, dict, dict]]:
@@ -420,8 +427,8 @@ def main(argv=None) -> int:
     ap.add_argument('--two-link-config', type=Path, default=ROOT / 'config' / 'two_link.yaml')
     ap.add_argument('--only', action='append',
                     choices=('nominal', 'robust', 'two_link', 'baseline', 'ros'))
-    ap.add_argument('--plants', type=int, default=20)
-    ap.add_argument('--seed', type=int, default=3)
+    ap.add_argument('--plants', type=int, default=RANDOM_PLANTS)
+    ap.add_argument('--seed', type=int, default=SEED)
     ap.add_argument('--no-corners', action='store_true')
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--true-model', action='store_true',

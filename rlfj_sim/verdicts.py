@@ -29,12 +29,13 @@ def box_plants(pp: Mapping, cp: Mapping, count: int, seed: int, corners: bool) -
 def add_plant_arguments(ap: argparse.ArgumentParser) -> None:
     """--config, --plants, --seed, --no-corners, --only, --workers: the plants of
     :func:`chosen_plants` and the processes of :func:`plant_verdicts`."""
-    from rlfj_sim.check_issue3 import ROBUST_CONFIG
+    from rlfj_sim.check_issue3 import RANDOM_PLANTS, ROBUST_CONFIG, SEED
     ap.add_argument('--config', type=Path, default=ROBUST_CONFIG,
                     help='parameters YAML: the plant, and the box of its controller '
                          '(default config/robust.yaml)')
-    ap.add_argument('--plants', type=int, default=20, help='random plants (check_issue3\'s)')
-    ap.add_argument('--seed', type=int, default=3)
+    ap.add_argument('--plants', type=int, default=RANDOM_PLANTS,
+                    help='random plants (check_issue3\'s)')
+    ap.add_argument('--seed', type=int, default=SEED)
     ap.add_argument('--no-corners', action='store_true')
     ap.add_argument('--only', default='', metavar='NAME,...',
                     help="only these plants (check_issue3's names: nominal, random#07, "

@@ -223,10 +223,9 @@ def summary(prob: Problem, snap, limit: float, late_limit: float) -> str:
 def compare(pp: dict, cp: dict, knots: int, psi_s: float) -> None:
     """Peak rotor torque along the config's snap plan and along the psi plan of ``psi_s``, on
     the nominal plant, check_issue3's 20 plants of seed 3 and the box's corners."""
-    from rlfj_sim.check_issue3 import corner_plants, random_plants
+    from rlfj_sim.check_issue3 import acceptance_plants
     from rlfj_control.core.startup import SnapPlan
-    box = Box.from_params(cp)
-    plants = [pp] + [p for _, p, _ in random_plants(pp, 20, 3, box) + corner_plants(pp, box)]
+    plants = [pp] + [p for _, p, _ in acceptance_plants(pp, Box.from_params(cp))]
     prob = Problem(pp, cp, plants, len(cp['startup_snap']))
     snap = SnapPlan(cp['startup_snap']).snap
     psi_prob = Problem(pp, dict(cp, startup_s=psi_s), plants, len(snap))  # its j0 part, grid
@@ -265,10 +264,9 @@ def oracle(pp: dict, cp: dict, args) -> None:
     plant of check_issue3's set gets the plan the LP makes for it alone (the limits and tail of
     the command line); then both scenarios run under that plan, the controller keeping its
     nominal model (``check_issue3 --true-model`` gives it the plant as its model as well)."""
-    from rlfj_sim.check_issue3 import batch_pairs, corner_plants, meets_figures, random_plants
+    from rlfj_sim.check_issue3 import acceptance_plants, batch_pairs, meets_figures
     from rlfj_sim.pool import ordered_map
-    box = Box.from_params(cp)
-    plants = random_plants(pp, 20, 3, box) + corner_plants(pp, box)
+    plants = acceptance_plants(pp, Box.from_params(cp))
     t0 = time.perf_counter()
     failing = [r[0] for r in batch_pairs(pp, cp, plants, 2) if not meets_figures(r[1], r[2])]
     jobs = [(name, cp, p, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
@@ -314,7 +312,7 @@ def by_length(pp: dict, cp: dict, args) -> None:
     the box at that length), the config's plan at the nominal length; every plant of
     check_issue3's set that is longer than nominal runs with that length as the model's and
     the plan interpolated in it (an exact measurement), against the config as it is."""
-    from rlfj_sim.check_issue3 import batch_pairs, corner_plants, meets_figures, random_plants
+    from rlfj_sim.check_issue3 import acceptance_plants, batch_pairs, meets_figures
     from rlfj_sim.pool import ordered_map
     box = Box.from_params(cp)
     nominal = pp['link_length_m'][0]
@@ -332,8 +330,7 @@ def by_length(pp: dict, cp: dict, args) -> None:
     plans = np.array([cp['startup_snap'], *designed])
     print(f'plans for link lengths {[nominal] + lengths} m designed '
           f'({time.perf_counter() - t0:.0f} s)')
-    plants = [r for r in random_plants(pp, 20, 3, box) + corner_plants(pp, box)
-              if r[1]['link_length_m'][0] > nominal]
+    plants = [r for r in acceptance_plants(pp, box) if r[1]['link_length_m'][0] > nominal]
     before = {r[0] for r in batch_pairs(pp, cp, plants, 2) if meets_figures(r[1], r[2])}
     jobs = [(name, cp, p, [nominal] + lengths, plans) for name, p, _ in plants]
     after = {name for name, ok in ordered_map(_length_run, jobs, 2) if ok}
