@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import argparse
 import math
-from functools import partial
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -317,10 +317,10 @@ def by_length(pp: dict, cp: dict, args) -> None:
     box = Box.from_params(cp)
     nominal = pp['link_length_m'][0]
     lengths = sorted(args.by_length)
-    if pp['model'] != 'single_link' or not nominal < lengths[0] <= lengths[-1] <= \
-            nominal * (1.0 + box.length) + 1e-12:
+    longest = nominal * (1.0 + box.length)
+    if pp['model'] != 'single_link' or not nominal < lengths[0] or lengths[-1] > longest + 1e-12:
         raise SystemExit(f'startup_plan: --by-length needs a single link and lengths within '
-                         f'({nominal:g}, {nominal * (1.0 + box.length):g}] m, the longer half '
+                         f'({nominal:g}, {longest:g}] m, the longer half '
                          f'of the box; got {lengths}')
     t0 = time.perf_counter()
     designed = ordered_map(partial(length_plan, pp, cp, count=args.plants, seed=args.seed,
@@ -357,7 +357,7 @@ def main(argv=None) -> int:
     ap.add_argument('--psi-s', type=float, default=1.0)
     ap.add_argument('--oracle', action='store_true',
                     help="no design: each plant of check_issue3's set that the config fails "
-                         'gets the plan made for it alone, then runs under it (about 6 min)')
+                         'gets the plan made for it alone, then runs under it (about 2.5 min)')
     ap.add_argument('--by-length', type=lambda v: [float(x) for x in v.split(',')],
                     metavar='L1,L2,...',
                     help='no design of the shared plan: plans for these link lengths [m], then '
