@@ -121,3 +121,19 @@ def test_length_plan_serves_its_length_and_knows_it():
     assert len(corners) == 128 and peaks[0] < peaks[1] - 1.0, peaks
     with pytest.raises(SystemExit, match=r'lengths within \(1, 1.5\] m'):
         main(['--by-length', '0.8,1.5'])
+
+
+def test_own_plan_keeps_the_tail_where_no_torque_is_in_excess():
+    """The design's steps are taken for the tail first: on a light link (corner+-+----+, L x0.5,
+    whose torque stays below the target from the start) the plan made for it alone holds
+    |e_s| <= 0.01 rad on [1 s, startup_s] (the least-norm start misses it by 0.087 rad, and a
+    step that only kept the excess at zero was refused)."""
+    from rlfj_sim.check_issue3 import corner_plants
+    from rlfj_control.tuning.startup_plan import Problem, own_plan
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    plant = dict((n, p) for n, p, _ in corner_plants(pp, Box.from_params(cp)))['corner+-+----+']
+    snap, peak = own_plan(cp, plant)
+    prob = Problem(plant, cp, [plant], len(snap))
+    e_s = prob.e_s(np.asarray(snap), prob.plants[0]['a0'], prob.plants[0]['j0'])[0]
+    assert np.abs(e_s[prob.t >= 1.0]).max() <= 0.01 + 1e-6 and peak < 44.0, peak

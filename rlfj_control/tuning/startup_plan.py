@@ -167,7 +167,16 @@ def design(prob: Problem, knots: int, limit: float, late_limit: float, tail: flo
     end, end_rhs = end_conditions(n)
     snap = np.linalg.lstsq(end, end_rhs, rcond=None)[0]
     a0s = [p['a0'] for p in prob.plants]
+    extremes = [(a0, prob.plants[int(np.argmin(np.abs(np.array(a0s) - a0)))]['j0'])
+                for a0 in (min(a0s), max(a0s))]        # j0: their plants'
     tail_idx = prob.t >= 1.0 - 1e-12
+
+    def off_tail(plan) -> bool:
+        """Whether the plan misses |e_s| <= tail on [1 s, T] (the start may; a step's LP
+        solution holds it, since e_s is linear in the snap values)."""
+        return any(np.abs(prob.e_s(plan, a0, j0)[0][tail_idx]).max() > tail + 1e-6
+                   for a0, j0 in extremes)
+
     late = np.tile(prob.t >= LATE_S, 2)
     P = len(prob.plants)
     delta = 50.0
@@ -183,8 +192,7 @@ def design(prob: Problem, knots: int, limit: float, late_limit: float, tail: flo
                     S[:, col] = -1.0
                     rows += [np.hstack([Gf[p][sel], S]), np.hstack([-Gf[p][sel], S])]
                     rhs += [lim - Uf[p][sel], lim + Uf[p][sel]]
-        for a0 in (min(a0s), max(a0s)):           # |e_s| <= tail on [1 s, T], j0 = its plants'
-            j0 = prob.plants[int(np.argmin(np.abs(np.array(a0s) - a0)))]['j0']
+        for a0, j0 in extremes:                   # |e_s| <= tail on [1 s, T]
             pos = prob.e_s(snap, a0, j0)[0][tail_idx]
             Gt = np.hstack([a0 * prob.basis[0][tail_idx], np.zeros((int(tail_idx.sum()), 2 * P))])
             rows += [Gt, -Gt]
@@ -201,8 +209,8 @@ def design(prob: Problem, knots: int, limit: float, late_limit: float, tail: flo
         trial = snap + r.x[:n]
         before = _excess(prob, U, limit, late_limit)
         after = _excess(prob, prob.torques(trial)[0], limit, late_limit)
-        if after < before:
-            snap, delta = trial, delta * 1.5
+        if (off_tail(trial), after) < (off_tail(snap), before):   # the tail first, then the
+            snap, delta = trial, delta * 1.5                          # excess
         else:
             delta *= 0.3
         log(f'  step {it:2d}: excess {min(before, after):9.2f} N m (trust region {delta:.3g})')
