@@ -8,9 +8,14 @@ Two ways a ``with multiprocessing.Pool()`` block can hang at its end, both seen 
   ``rclpy.init`` with its default signal handling, e.g. in a test process) survives SIGTERM,
   and ``terminate()`` then joins it forever (check_issue3's bounds after test_nodes.py).
 
+And one way a job can hang the map: a worker passes back only an ``Exception``. A job that
+raises SystemExit (startup_plan's ``Problem`` refusing a config) ends its worker, and its
+result never comes.
+
 :func:`default_signals` is the workers' initializer: SIGTERM and SIGINT get their default
 actions back. :func:`ordered_map` closes the pool once the last result is in, so the workers
-exit on their own; only an error in a job terminates them.
+exit on their own; only an error in a job terminates them. A job's SystemExit is raised
+again in the caller.
 """
 from __future__ import annotations
 
@@ -27,10 +32,24 @@ def default_signals(*then) -> None:
         then[0](*then[1:])
 
 
+class _Job:
+    """``fn`` in a worker: (True, result), or (False, code) where it raised SystemExit."""
+
+    def __init__(self, fn: Callable) -> None:
+        self.fn = fn
+
+    def __call__(self, item):
+        try:
+            return True, self.fn(item)
+        except SystemExit as exc:
+            return False, exc.code
+
+
 def ordered_map(fn: Callable, items: Iterable, workers: int = 1) -> Iterator:
     """``fn(item)`` of every item, in order, each as soon as it is known (a generator), over
     ``workers`` processes (``fn`` must pickle: a module-level function, or a functools.partial
-    of one); in this process when ``workers`` <= 1. An error of a job is raised here."""
+    of one); in this process when ``workers`` <= 1. An error of a job, or its SystemExit, is
+    raised here."""
     items = list(items)
     if workers <= 1:
         yield from map(fn, items)
@@ -38,7 +57,10 @@ def ordered_map(fn: Callable, items: Iterable, workers: int = 1) -> Iterator:
     from multiprocessing import Pool
     pool = Pool(workers, initializer=default_signals)
     try:
-        yield from pool.imap(fn, items)
+        for done, value in pool.imap(_Job(fn), items):
+            if not done:
+                raise SystemExit(value)
+            yield value
         pool.close()            # the workers exit on their own after the last job
     except BaseException:
         pool.terminate()
