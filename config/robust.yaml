@@ -11,11 +11,13 @@
 # removes the 2.1 Hz mode that grew without the limit on the heavy corners with soft springs
 # (docs/design.md section 4). The model-recovery anti-windup of anti_windup keeps every run
 # bounded, and once its actuator check finds an actuator failed, the other takes its share of
-# u_L (3.7) over failure_share_s = 1.5 s.
-# check_issue3: 231 of the 276 plants meet every robustness figure and none diverges; the worst
-# plant stays within 0.48 rad (both actuators) and 0.60 rad (after the failure), random#15
-# within 0.074 and 0.010 rad. Without any torque limit 268 of 276 meet them (the largest command
-# over [1, 10] s 869 N m; regressor_sigma removed spikes of 6736 N m).
+# u_L (3.7) over failure_share_s = 1.5 s. identify_link_length measures the link length from
+# the first fall and rebuilds the model and the start-up plan on it (core/length_id.py).
+# check_issue3: 238 of the 276 plants meet every robustness figure (all 20 random) and none
+# diverges; the worst plant stays within 0.64 rad (both actuators) and 0.59 rad (after the
+# failure). Without the length measurement 231 (worst 0.48 and 0.60 rad), and without any
+# torque limit as well 268 of 276 (the largest command over [1, 10] s 869 N m; regressor_sigma
+# removed spikes of 6736 N m).
 # Nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01 rad after 1 s) and
 # 3.7e-3 rad over [4, 10] s after actuator 2 fails, against tuned.yaml's 1.1e-4 and 2.6e-3.
 # Uncertain parameters: all eight of rlfj_control.core.params.UNCERTAIN at +/-50 % (link mass and
@@ -59,6 +61,7 @@ controller:
     derivative_mode: corrected     # (3.42) + the measured acceleration residual, fed forward
     startup_s: 1.3                 # start-up reference: windup built up over 1.3 s (|e_s| <= 0.01 rad after 1 s)
     startup_shape: snap            # its a0 part from the LP-designed snap profile (startup_snap default)
+    identify_link_length: true     # L from the first fall; model and plan rebuilt on it (length_plan_* defaults)
     rate_hz: 1000.0
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     anti_windup: true              # deficits at that limit drive the model-recovery anti-windup

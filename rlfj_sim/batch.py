@@ -210,6 +210,8 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
                          f"{cp['law']!r}")
     if workers > 1 and max(len(rows), len(scales)) > 1:
         return _simulate_split(pp, cp, rows, scales, faults, on_sample, workers)
+    if cp['identify_link_length'] and len(rows) * len(scales) > 1:
+        return _one_law_per_run(pp, cp, rows, scales, faults, on_sample)
     gains = gains_of_rows(rows)
     bp = plants_params(pp, scales)
     shape = (len(gains.alpha), len(scales))
@@ -223,6 +225,41 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
     with np.errstate(all='ignore'):          # a diverging candidate must not stop the others
         lockstep(plant, law, steps, observe)
     return figures.result()
+
+
+def _one_law_per_run(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
+    """:func:`simulate_batch` one run at a time: a law with identify_link_length rebuilds its
+    model on the link length of its own run (core/length_id.py), so the runs cannot share one.
+    Each is the single run of its candidate's gains on its plant (the figures of a batch run,
+    test/test_batch.py); ``on_sample`` is called once for each sample index, in proportion to
+    the runs done."""
+    rows, scales = np.asarray(rows, float), np.asarray(scales, float)
+    bp = plants_params(pp, scales)                        # (P, n) per parameter, checked
+    runs = [(c, p) for c in range(len(rows)) for p in range(len(scales))]
+    steps = int(round(pp['duration_s'] / pp['dt_s'])) + 1
+    reported = 0
+
+    def progress(i, k):
+        nonlocal reported
+        for j in range(reported, (i * steps + k + 1) // len(runs)):
+            on_sample(j)
+        reported = max(reported, (i * steps + k + 1) // len(runs))
+    parts = []
+    for i, (c, p) in enumerate(runs):
+        plant, law, n = setup(dict(pp, **{name: [float(v) for v in bp[name][p]]
+                                          for name in UNCERTAIN}),
+                              dict(cp, **row_params(rows[c])), faults)
+        figures = Figures((), pp['torque_limit_Nm'])
+
+        def observe(k, plant, out, i=i):
+            figures(k, plant, out)
+            if on_sample is not None:
+                progress(i, k)
+        with np.errstate(all='ignore'):
+            lockstep(plant, law, n, observe)
+        parts.append(figures.result())
+    return {key: np.array([part[key] for part in parts]).reshape(len(rows), len(scales))
+            for key in parts[0]}
 
 
 _PROGRESS = None        # per-worker count of finished samples (shared memory, set in workers)

@@ -49,7 +49,7 @@ from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
 from rlfj_control.core.params import UNCERTAIN
 from rlfj_sim.batch import draw_scales, gain_row, simulate_batch
-from rlfj_sim.offline import Trace, paper_failure, simulate
+from rlfj_sim.offline import Trace, lockstep, paper_failure, setup, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUST_CONFIG = ROOT / 'config' / 'robust.yaml'   # the second config (section robust)
@@ -226,7 +226,9 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     t0 = time.perf_counter()
     results = batch_pairs(pp, cp, plants, workers)
     print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '
-          '(batch simulator)')
+          '(batch simulator' + (', one law per run' if cp['identify_link_length'] else '') + ')')
+    if cp['identify_link_length']:
+        print(f'  {length_measurements(cp, plants)}')
     scales = {name: {k: np.round(v, 3).tolist() for k, v in s.items()} for name, _, s in plants}
     if verbose:
         for name, b, f in results:
@@ -279,6 +281,21 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     return worst_rnd[0], dict(plants[[p[0] for p in plants].index(worst_rnd[0])][1])
 
 
+def length_measurements(cp: Mapping, plants) -> str:
+    """identify_link_length: the link length the law measures at its second sample on each
+    plant (two samples of a run), against the plant's, and on how many it rebuilt itself."""
+    errors, rebuilt = [], 0
+    for _, p, _ in plants:
+        plant, law, _ = setup(dict(p, duration_s=0.001), cp)
+        lockstep(plant, law, 1, lambda *a: None)
+        if law.measured_length_m is not None:
+            errors.append(abs(law.measured_length_m / p['link_length_m'][0] - 1.0))
+        rebuilt += law.identified_length_m is not None
+    return (f'link length measured at the second sample on {len(errors)} of {len(plants)} '
+            f'plants, relative error at most {max(errors, default=math.nan):.2g}; the law '
+            f'rebuilt on it on {rebuilt} (the lengths its plans cover)')
+
+
 def meets_figures(both: Mapping, fail: Mapping) -> bool:
     """Every robustness figure of issue 3 on one plant: finite, max|e_L| <= 2e-2 rad over
     [1, 10] s with both actuators and <= 5e-2 rad over [4, 10] s with actuator 2 failing,
@@ -318,7 +335,8 @@ def _true_model_verdicts(plant: Mapping, cp: Mapping) -> tuple[bool, bool]:
     """Does the plant meet every figure with itself as the controller's model, under the
     config's start-up plan and under the plan startup_plan's LP makes for it alone?"""
     from rlfj_control.tuning.startup_plan import own_plan
-    model = dict(cp, **{k: plant[k] for k in UNCERTAIN})  # the bounds stay relative, around it
+    model = dict(cp, **{k: plant[k] for k in UNCERTAIN},  # the bounds stay relative, around it
+                 identify_link_length=False)               # nothing left to measure
     snap, _ = own_plan(model, dict(plant))
     return (meets_figures(*pair(dict(plant), model)),
             meets_figures(*pair(dict(plant), dict(model, startup_shape='snap',

@@ -16,16 +16,19 @@ from conftest import CONFIG
 
 PP = node_params(CONFIG / 'robust.yaml', 'plant')
 CP = node_params(CONFIG / 'robust.yaml', 'controller')
+#: robust.yaml without its link-length measurement: the heavy corners then stay at the limit for
+#: over a second (with it, corner++++---- 0.755 s of the first 3 s)
+UNMEASURED = dict(CP, identify_link_length=False)
 
 
 def corner(tag):
     return {name: p for name, p, _ in corner_plants(PP, Box.from_params(CP))}[f'corner{tag}']
 
 
-def run(pp, fail: bool, seconds: float, check: bool = True):
+def run(pp, fail: bool, seconds: float, check: bool = True, cp=CP):
     """(law, max |e_L| over [4, seconds] s, seconds of commands at the limit) of robust.yaml
-    on ``pp``."""
-    plant, law, steps = setup(dict(pp, duration_s=seconds), CP,
+    (or ``cp``) on ``pp``."""
+    plant, law, steps = setup(dict(pp, duration_s=seconds), cp,
                               paper_failure(PP['joints']) if fail else [])
     if not check:
         law.actuator_check = law.anti_windup.check = None
@@ -41,9 +44,10 @@ def run(pp, fail: bool, seconds: float, check: bool = True):
 
 @pytest.mark.parametrize('tag, seconds_at_limit', [('++++----', 1.0), ('--------', 0.0)])
 def test_working_actuators_are_never_taken_for_failed(tag, seconds_at_limit):
-    """corner++++---- (m, L, J x1.5, B, K x0.5) spends over a second at the +/-50 N m limit,
-    corner-------- none: on neither does an actuator break the rule of the box."""
-    law, _, at_limit = run(corner(tag), False, 3.0)
+    """corner++++---- (m, L, J x1.5, B, K x0.5) spends over a second at the +/-50 N m limit
+    (without the length measurement), corner-------- none: on neither does an actuator break the
+    rule of the box."""
+    law, _, at_limit = run(corner(tag), False, 3.0, cp=UNMEASURED)
     check = law.actuator_check
     assert not np.any(check.failed), check.failed_at
     assert at_limit > seconds_at_limit or at_limit == seconds_at_limit == 0.0, at_limit

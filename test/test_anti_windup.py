@@ -1,6 +1,7 @@
 """Model-recovery anti-windup (rlfj_control/core/anti_windup.py, parameter anti_windup): it
 leaves an unsaturated run bit for bit as it was, keeps random#15 (the worst random plant of
-check_issue3, which robust.yaml's law loses through the limit) from running away, batches like
+check_issue3 before the length measurement, which robust.yaml's law without it loses through
+the limit) from running away, batches like
 a single run, and is refused without a command limit. After the actuator check finds actuator
 2 failed, its deficits are not counted and K is the gain of actuator 1 alone."""
 import numpy as np
@@ -18,7 +19,9 @@ from rlfj_sim.offline import setup, simulate
 from conftest import CONFIG
 
 PP = node_params(CONFIG / 'robust.yaml', 'plant')
-CP = node_params(CONFIG / 'robust.yaml', 'controller')
+#: robust.yaml without its link-length measurement, under which random#15 saturates (with it,
+#: random#15 meets every figure: the anti-windup is shown where the limit bites)
+CP = dict(node_params(CONFIG / 'robust.yaml', 'controller'), identify_link_length=False)
 
 
 def worst_random_plant():

@@ -302,7 +302,8 @@ def test_divergence_split_tells_an_unstable_loop_from_saturation():
     both have diverged by then."""
     from rlfj_sim.check_issue3 import corner_plants, random_plants, unlimited_split
     pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=4.0)
-    cp = dict(node_params(CONFIG / 'robust.yaml', 'controller'), **EARLIER_ROBUST_GAINS)
+    cp = dict(node_params(CONFIG / 'robust.yaml', 'controller'), **EARLIER_ROBUST_GAINS,
+              identify_link_length=False)   # the split was measured on the nominal model
     box = bnd.Box.from_params(cp)
     named = dict((n, (n, p, s)) for n, p, s in random_plants(pp, 20, 3, box)
                  + corner_plants(pp, box))
@@ -324,6 +325,7 @@ def test_integral_gain_within_the_link_loop_bound_keeps_the_heavy_corners_stable
     from rlfj_sim.check_issue3 import batch_pairs, corner_plants, diverged, without_torque_limit
     pp, cp = without_torque_limit(node_params(CONFIG / 'robust.yaml', 'plant'),
                                   node_params(CONFIG / 'robust.yaml', 'controller'))
+    cp = dict(cp, identify_link_length=False)   # lambda against the nominal model's M_hat
     corners = [c for c in corner_plants(pp, bnd.Box.from_params(cp))
                if c[0] in ('corner++------', 'corner++-----+')]
     high = {r[0]: r for r in batch_pairs(pp, dict(cp, **EARLIER_ROBUST_GAINS), corners, 2)}

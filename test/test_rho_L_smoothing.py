@@ -16,7 +16,8 @@ from conftest import CONFIG
 
 RNG = np.random.default_rng(7)
 PP = node_params(CONFIG / 'robust.yaml', 'plant')
-CP = node_params(CONFIG / 'robust.yaml', 'controller')
+#: robust.yaml without its link-length measurement (the spike was found and measured there)
+CP = dict(node_params(CONFIG / 'robust.yaml', 'controller'), identify_link_length=False)
 
 
 def test_the_smooth_abs_bounds_the_residual_and_its_curvature_is_one_over_root_sigma_Y():

@@ -160,12 +160,17 @@ def test_two_link_arm_fails_both_joints_over_ros_as_offline(tmp_path_factory):
 
 
 def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_factory):
-    """config/robust.yaml (its anti-windup and actuator check run inside the controller node),
-    4 s with actuator 2 failing at 3 s: the ROS lockstep run equals the offline run, and the
-    controller logs, once, that actuator 2 does not deliver, at the time the offline check
+    """config/robust.yaml (its link-length measurement, anti-windup and actuator check run
+    inside the controller node) on a plant with a 1.4 m link, 4 s with actuator 2 failing at
+    3 s: the ROS lockstep run equals the offline run, the controller logs the length it
+    measured, and logs, once, that actuator 2 does not deliver, at the time the offline check
     finds it (within 0.1 s of the failure)."""
     folder = tmp_path_factory.mktemp('robust')
     params = shortened('robust.yaml', 4.0, folder)
+    text = params.read_text()
+    assert text.count('    mode: lockstep\n') == 1
+    params.write_text(text.replace('    mode: lockstep\n',
+                                   '    mode: lockstep\n    link_length_m: [1.4]\n'))
     proc = run_command([executable('bringup'), '--bag', str(folder / 'bag'), '--params-file',
                         str(params), '--fail', 'joint1:2@3.0'], timeout=600,
                        log=folder / 'bringup.log')
@@ -178,6 +183,8 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     lockstep(plant, law, steps, lambda *_: None)
     (found,) = law.actuator_check.found()
     assert found[:2] == (2, 0) and 3.0 < found[2] <= 3.1
+    assert pp['link_length_m'] == [1.4] and law.identified_length_m == pytest.approx(1.4, 1e-4)
+    assert log.count(law.length_note) == 1, log[-5000:]
     trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
     assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
     assert log.count('actuator 2 of joint1 does not deliver its command') == 1, log[-5000:]

@@ -105,8 +105,8 @@ def test_design_lp_lowers_the_excess_and_gives_a_plan_at_rest():
 def test_length_plan_serves_its_length_and_knows_it():
     """startup_plan --by-length: the plan made over the box at L = 1.5 m (the length known,
     the other seven parameters uncertain; its 128 corners, 10 knots) ends at rest and asks the
-    median corner of that length for less peak rotor torque than the shipped plan; the length
-    must lie in the longer half of the box."""
+    median corner of that length for less peak rotor torque than the shipped plan; the lengths
+    must lie in the box and differ from the nominal (whose plan is startup_snap)."""
     from rlfj_control.tuning.startup_plan import Problem, design_plants, length_plan, main
     pp = node_params(CONFIG / 'robust.yaml', 'plant')
     cp = node_params(CONFIG / 'robust.yaml', 'controller')
@@ -119,8 +119,10 @@ def test_length_plan_serves_its_length_and_knows_it():
     peaks = [np.median(np.abs(Problem(long_pp, long_cp, corners, len(s)).torques(
         np.asarray(s))[0]).max(axis=(1, 2))) for s in (snap, STARTUP_SNAP)]
     assert len(corners) == 128 and peaks[0] < peaks[1] - 1.0, peaks
-    with pytest.raises(SystemExit, match=r'lengths within \(1, 1.5\] m'):
-        main(['--by-length', '0.8,1.5'])
+    for bad in ('0.4,1.5', '1.0,1.5', '1.25,1.6'):
+        with pytest.raises(SystemExit, match=r'lengths within \[0.5, 1.5\] m, the box, other '
+                                             r'than the nominal 1 m'):
+            main(['--by-length', bad])
 
 
 def test_own_plan_keeps_the_tail_where_no_torque_is_in_excess():

@@ -23,7 +23,8 @@ import numpy as np
 from . import bounds as bnd
 from .actuator_check import ActuatorCheck
 from .anti_windup import ModelRecoveryAntiWindup, command_pair, recovery_model
-from .model import model_from_params
+from .length_id import LengthPlans, fall_length
+from .model import model_from_params, trig
 from . import law_kernel as kernel
 from .shares import ShareSchedule
 from .startup import SnapPlan
@@ -440,6 +441,11 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
       one-sample disturbance observer: the link then responds as the nominal model, so the
       model-based derivatives hold on the true plant), and plans the start-up at the second
       sample, the first with a measured acceleration.
+    * ``identify_link_length`` (with 'corrected'): at that second sample the law takes the
+      link length from the fall, L_hat = -g f(q) / ddq at zero windup (:mod:`.length_id`), and
+      where its plans by length cover L_hat, rebuilds itself (model, bounds, anti-windup copy,
+      actuator check, start-up plan interpolated in the length) on it before it plans the
+      start-up; ``length_note`` says what it found. One run of one joint per law.
     * ``k_I_L`` > 0 adds k_I_L int e_L dt to u_L after the start-up (x_I extended to second
       order inside the derivative stencils, so u_L_dot and u_eta_dot contain it): the observer
       does not see an actuator failure (the model uses the measured z_2); the integral restores
@@ -504,8 +510,13 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self._acc_residual = 0.0
         self.corrected = False
         self.ff_error_terms = True
-        self._prev = None       # (t, dq, ddq_hat) of the previous sample ('corrected')
+        self._prev = None       # (t, dq, ddq_hat, q, z) of the previous sample ('corrected')
         self._replanned = False  # 'corrected': start-up re-planned at the second sample
+        self.params = None      # the parameter set of from_params (rebuilt on a measured length)
+        self.length_plans = None  # identify_link_length: the LengthPlans, until it has measured
+        self.measured_length_m = None  # the link length measured at the start-up's plan [m]
+        self.identified_length_m = None  # the measured length the law was rebuilt on [m], or None
+        self.length_note = None  # what the measurement of the link length gave (for the log)
         self.k_I = 0.0          # link-level integral gain k_I_L [1/s]
         self._xI = None         # (x_I, t_k, e_L(t_k)): int e_L dt since the end of the start-up
         self._t0 = None
@@ -530,6 +541,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
         law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
+        law.params = p
+        if p['identify_link_length']:
+            law.length_plans = LengthPlans.from_params(p)
         if p['anti_windup'] or p['failure_share_s'] > 0.0:    # both need to know who delivers
             law.actuator_check = ActuatorCheck(law.nominal, bnd.Box.from_params(p),
                                                p['T_m_bound_Nm'])
@@ -555,9 +569,10 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
 
     # --- the compiled kernel's constant arguments (law_kernel), made once ---------------------
     #: The run a law carries from sample to sample: the start-up reference (its start time and
-    #: initial errors), whether 'corrected' mode has planned it, the previous sample (measured
-    #: acceleration) and the integral of e_L. Everything else is recomputed each sample.
-    RUNNING_STATE = ('_t0', '_start', '_replanned', '_prev', '_xI')
+    #: initial errors), whether 'corrected' mode has planned it, the previous sample (t, dq,
+    #: model acceleration, q, z: the measured acceleration) and the integral of e_L. Everything
+    #: else is recomputed each sample (a measured link length: :meth:`continue_from`).
+    RUNNING_STATE = ('_t0', '_start', '_replanned', '_prev', '_xI', 'measured_length_m')
     continues_run = False   # set by continue_from
 
     def continue_from(self, previous) -> bool:
@@ -566,7 +581,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         keeps its start time t0 and initial errors, and a blend that has ended stays ended),
         the same integral int e_L dt and the same previous sample of the measured acceleration.
         Only the gains, bounds and model change, so the commands move by what the new
-        parameters change in the feedback at the present errors, not by a new start-up.
+        parameters change in the feedback at the present errors, not by a new start-up. A link
+        length ``previous`` measured (identify_link_length) stays: this law is rebuilt on it
+        if it identifies too.
 
         Why: a new law on a running loop plans a start-up from the state of that moment. At
         steady tracking that re-plan is not bumpless: with tuned.yaml (nominal plant, t = 2 s),
@@ -581,6 +598,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if (type(previous) is not type(self) or previous.n != self.n
                 or previous.corrected != self.corrected):
             return False
+        if previous.identified_length_m is not None and self.length_plans is not None:
+            self._rebuild(previous.identified_length_m, self.length_plans)  # stays measured
         for name in self.RUNNING_STATE:
             setattr(self, name, getattr(previous, name))
         if self.anti_windup is not None and previous.anti_windup is not None:
@@ -683,6 +702,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if aw is not None:
             X = aw.recovered(X)                   # x + xi (core/anti_windup.py)
         self._advance(t, X)
+        aw = self.anti_windup                     # (a law rebuilt in _advance has its own)
         shape, X3 = _batch(X, self._gain_mat)
         out, rho = self._kernel_step(t, X3, shape)
         law_out = _law_output(out, rho, shape, X, self.gamma_2)
@@ -714,13 +734,16 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self._acc_residual = 0.0
             model_acc = self._acc(q, dq, z, 0.0)
             if self._prev is not None and t > self._prev[0]:
-                t1, dq1, acc1 = self._prev
+                t1, dq1, acc1, q1, z1 = self._prev
                 measured = (dq - dq1) / (t - t1)          # at (t + t1) / 2
+                if (self.length_plans is not None and not self._replanned
+                        and self._identify(0.5 * (q + q1), 0.5 * (z + z1), measured)):
+                    model_acc, acc1 = (self._acc(*x, 0.0) for x in ((q, dq, z), (q1, dq1, z1)))
                 self._acc_residual = measured - 0.5 * (model_acc + acc1)
                 if not self._replanned:   # the first measured acceleration: plan the start-up
                     self._replanned = True
                     self._t0 = None
-            self._prev = (t, dq.copy(), model_acc)
+            self._prev = (t, dq.copy(), model_acc, q.copy(), z.copy())
             ddq_hat = model_acc + self._acc_residual
         h = self.FD_STEP_S
         if self._t0 is None:            # first sample: the start-up reference
@@ -736,6 +759,47 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self._start_rows = None
         # every stencil time (within 2 h of t) past the start-up: no blend
         self._past_startup = t - self._t0 >= self.startup_s + 3.0 * h
+
+    def _identify(self, q, z, ddq) -> bool:
+        """identify_link_length at the second sample: the link length from the fall
+        (:func:`.length_id.fall_length`) at the mean q, z of the two samples and the measured
+        acceleration ddq; where the plans cover it, the law is rebuilt on it. Returns whether
+        it was (``length_note`` says what was found either way)."""
+        if q.size != 1:
+            raise ValueError('identify_link_length: one run of one joint per law (the model is '
+                             f'rebuilt on that run\'s length); got states of shape {q.shape}')
+        links, plans = self.nominal.links, self.length_plans
+        self.length_plans = None                  # measured once, at the start-up's plan
+        f_q = float(trig(links.convention, q).reshape(-1)[0])
+        windup = abs(float(np.sum(self.Kbar * z)))
+        L, why = fall_length(f_q, float(ddq.reshape(-1)[0]), links.gravity, windup,
+                             abs(float(links._mgL[0]) * f_q))
+        if L is None:
+            self.length_note = f'link length not measured: {why}; the config stays'
+            return False
+        self.measured_length_m = L
+        if not plans.covers(L):
+            self.length_note = (f'link length {L:.5g} m measured from the first fall, outside the '
+                                f'plans by length [{plans.lengths[0]:g}, {plans.lengths[-1]:g}] '
+                                'm; the config stays')
+            return False
+        self._rebuild(L, plans)             # measured_length_m goes with the run
+        self.length_note = (f'link length {L:.5g} m measured from the first fall; model, bounds '
+                            'and start-up plan rebuilt on it')
+        return True
+
+    def _rebuild(self, length: float, plans: LengthPlans) -> None:
+        """This law becomes the one of its parameters with the link length ``length`` and the
+        start-up plan of ``plans`` at it, continuing the run (:meth:`continue_from`). The same
+        object, so the node and the simulators keep their reference to it."""
+        p = dict(self.params, link_length_m=[length], startup_snap=plans.snap(length),
+                 identify_link_length=False)
+        new = type(self).from_params(p, self.gains)
+        new.continue_from(self)
+        new.continues_run, new.params = self.continues_run, self.params
+        new.command_limit = self.command_limit
+        new.identified_length_m = length
+        self.__dict__ = new.__dict__
 
     def _kernel_step(self, t: float, X: np.ndarray, shape: tuple) -> tuple:
         """The kernel's sample for the states X (6, B, n), C-contiguous, of the batch

@@ -191,6 +191,43 @@ STARTUP_SNAP = (
     -17.5343, 16.4381, 16.4138, 16.5816, 16.9942, 17.6341, 18.4589, 19.3269, 19.8354,
     5.48783, -10.8687, 0.0)
 
+#: The plans by link length of identify_link_length (``python -m rlfj_control.tuning.startup_plan
+#: --by-length 1.25,1.5`` on config/robust.yaml: the box with the length known, 40 knots), one
+#: row per entry of LENGTH_PLAN_LENGTHS [m].
+LENGTH_PLAN_LENGTHS = (1.25, 1.5)
+LENGTH_PLAN_SNAPS = (
+    (-63.4267, -61.2432, -58.3849, -55.4575, -51.7091, -45.5679, -38.6495, -31.0021, -19.8307,
+     67.4217, 69.6548, 71.2913, 72.1897, 72.253, 71.41, 69.7119, 65.8448, 61.4956, 56.8892,
+     52.2814, -11.332, -45.8293, -50.346, -53.6947, -56.0006, -57.0453, -56.449, -55.7546,
+     -54.0468, -15.5966, -14.7397, 13.2517, 20.4527, 21.038, 21.7457, 22.4538, 23.0166, 23.023,
+     -11.0322, 0.0),
+    (-63.0399, -61.3568, -58.7043, -55.6294, -50.7636, -45.2599, -38.651, -30.8891, -16.0065,
+     65.4811, 68.1332, 70.1024, 71.2061, 71.172, 70.4758, 69.1524, 65.8123, 62.1133, 57.939,
+     53.16, -16.5401, -44.7186, -48.6287, -51.6518, -53.8609, -55.3023, -55.9951, -55.7979,
+     -54.6952, -12.8164, -12.18, 14.6016, 17.0299, 17.7266, 18.6118, 19.5183, 20.2687, 20.5208,
+     -2.05764, 0.0),
+)
+
+
+def _length_rows_end_at_rest(values, p) -> bool:
+    """Rule of length_plan_snaps: one row of len(startup_snap) per length, each a plan that
+    ends at rest."""
+    from .startup import SnapPlan
+    n, k = len(p['startup_snap']), len(p['length_plan_lengths_m'])
+    if len(values) != n * k:
+        return False
+    try:
+        for r in range(k):
+            SnapPlan(values[r * n:(r + 1) * n])
+    except ParameterError:
+        return False
+    return True
+
+
+def _identifies(p) -> bool:
+    return p['identify_link_length']
+
+
 #: The model parameters that may be uncertain (Section V: "the model parameters", +/-50 %): link
 #: mass and length, J_i, B_i, K_i. Gear ratios and gravity are taken as known.
 UNCERTAIN = ('link_mass_kg', 'link_length_m', 'J1_kgm2', 'J2_kgm2', 'B1_Nms_per_rad',
@@ -300,6 +337,37 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'over the Section V box at startup_s 1.3 s (python -m '
               'rlfj_control.tuning.startup_plan).',
               extra_rule='the plan ends at rest (core/startup.py)', check=_snap_ends_at_rest),
+    ParamSpec('identify_link_length', 'bool', False, '-',
+              "Link length from the first fall (core/length_id.py): at the start-up's plan "
+              "(the second sample) L_hat = -g f(q) / ddq (f = sin or cos) from the measured "
+              'acceleration, if the windup is near zero; where the plans by length '
+              '(link_length_m with startup_snap, length_plan_lengths_m with '
+              'length_plan_snaps) cover L_hat, the model, bounds, anti-windup copy and start-up '
+              'plan are rebuilt on it (the plan interpolated in the length); otherwise the '
+              'config stays as it is.',
+              extra_rule="true needs derivative_mode 'corrected', startup_shape 'snap' and "
+                         "model 'single_link' with one joint",
+              needs=lambda v, p: not v or (p['derivative_mode'] == 'corrected'
+                                           and p['startup_shape'] == 'snap'
+                                           and p['model'] == 'single_link'
+                                           and len(p['joints']) == 1)),
+    ParamSpec('length_plan_lengths_m', 'double_array', list(LENGTH_PLAN_LENGTHS), 'm',
+              'identify_link_length: the link lengths of the plans in length_plan_snaps '
+              '(link_length_m has startup_snap). Default: 1.25 and 1.5 m, the longer half of '
+              'the Section V box.',
+              minimum=0.0, min_exclusive=True,
+              extra_rule='with identify_link_length: distinct, none equal to link_length_m',
+              needs=lambda v, p: not _identifies(p) or (len(set(v)) == len(v)
+                                                        and p['link_length_m'][0] not in v)),
+    ParamSpec('length_plan_snaps', 'double_array', [x for row in LENGTH_PLAN_SNAPS for x in row],
+              '-',
+              'identify_link_length: the snap profiles (as startup_snap) of the lengths of '
+              'length_plan_lengths_m, one row after the other. Default: designed by LP over the '
+              'Section V box with the length known (python -m rlfj_control.tuning.startup_plan '
+              '--by-length 1.25,1.5).',
+              extra_rule='with identify_link_length: len(startup_snap) entries per length, '
+                         'each row a plan that ends at rest (core/startup.py)',
+              needs=lambda v, p: not _identifies(p) or _length_rows_end_at_rest(v, p)),
     ParamSpec('startup_s', 'double', 0.0, 's',
               "'model' mode: start-up time T: the law tracks q_d - e_s(t), e_s matching the "
               "measured error, its rate and the model error acceleration at the first sample and "

@@ -85,6 +85,7 @@ class ControllerNode(Node):
         self.samples = 0
         self.received = 0
         self.non_finite = 0
+        self._length_logged = None    # the law's length_note last logged
         self._links: dict[int, tuple] = {}
         self._motors: dict[int, tuple] = {}
         self._last: tuple[int, MotorCommand, ControllerState] | None = None
@@ -245,6 +246,7 @@ class ControllerNode(Node):
             out.u_m = (np.zeros(len(self.joints)), np.zeros(len(self.joints)))
             self.law.sent(out.u_m)
         self.note_failures()
+        self.note_length()
         cmd = MotorCommand()
         set_stamp(cmd.header.stamp, ns)
         cmd.joint_names = self.joints
@@ -345,6 +347,7 @@ class ControllerNode(Node):
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
             'actuators_not_delivering': len(failures),
+            'measured_link_length_m': getattr(self.law, 'identified_length_m', None) or -1.0,
             **{f'law_step_{k}_us': v for k, v in self.law_step_us().items()},
         }
         return diagnostic_status('controller', level, message, values)
@@ -356,6 +359,13 @@ class ControllerNode(Node):
             text += (f'; actuator {3 - actuator} takes its share of u_L (3.7) over '
                      f'{self.law.shares.duration:g} s')
         return text
+
+    def note_length(self) -> None:
+        """Log what identify_link_length found at the start-up's plan, once."""
+        note = getattr(self.law, 'length_note', None)
+        if note is not None and note != self._length_logged:
+            self._length_logged = note
+            self.get_logger().info(note)
 
     def note_failures(self) -> None:
         """Log each actuator the law's check finds failed, and each that delivers again,

@@ -263,7 +263,7 @@ def _own_plan_run(job) -> tuple:
     from rlfj_sim.check_issue3 import pair
     name, cp, plant, knots, limit, late_limit, tail = job
     snap, peak = own_plan(cp, plant, knots, limit, late_limit, tail)
-    both, fail = pair(dict(plant), dict(cp, startup_snap=snap))
+    both, fail = pair(dict(plant), dict(cp, startup_snap=snap, identify_link_length=False))
     return name, peak, both, fail
 
 
@@ -271,7 +271,8 @@ def oracle(pp: dict, cp: dict, args) -> None:
     """Would a start-up made for the plant rescue the plants the config fails? Each failing
     plant of check_issue3's set gets the plan the LP makes for it alone (the limits and tail of
     the command line); then both scenarios run under that plan, the controller keeping its
-    nominal model (``check_issue3 --true-model`` gives it the plant as its model as well)."""
+    nominal model, not measuring the length (``check_issue3 --true-model`` gives it the plant
+    as its model as well)."""
     from rlfj_sim.check_issue3 import acceptance_plants, batch_pairs, meets_figures
     from rlfj_sim.pool import ordered_map
     plants = acceptance_plants(pp, Box.from_params(cp))
@@ -303,47 +304,40 @@ def length_plan(pp: dict, cp: dict, length: float, count: int, seed: int, knots:
     return [float(v) for v in design(prob, knots, limit, late_limit, tail, log=lambda *a: None)]
 
 
-def _length_run(job) -> tuple:
-    """One plant of :func:`by_length`: the model's length set to the plant's, the plan
-    interpolated in the length, then both scenarios."""
-    from rlfj_sim.check_issue3 import meets_figures, pair
-    name, cp, plant, lengths, plans = job
-    L = plant['link_length_m'][0]
-    snap = [float(np.interp(L, lengths, plans[:, k])) for k in range(plans.shape[1])]
-    return name, meets_figures(*pair(dict(plant), dict(cp, link_length_m=[L],
-                                                       startup_snap=snap)))
-
-
 def by_length(pp: dict, cp: dict, args) -> None:
-    """Would a controller that measured the link length at the start (the link falls at g / L
-    from zero windup) serve more plants? Plans for the lengths of ``--by-length`` (each over
-    the box at that length), the config's plan at the nominal length; every plant of
-    check_issue3's set that is longer than nominal runs with that length as the model's and
-    the plan interpolated in it (an exact measurement), against the config as it is."""
+    """The plans by length of ``identify_link_length`` (core/length_id.py): one plan for each
+    length of ``--by-length`` (over the box at that length), printed as the params file's
+    length_plan_* lines; then check_issue3's plants whose length that table covers (with the
+    config's plan at the nominal length) run with the length measured and the table, against
+    the config without the measurement."""
     from rlfj_sim.check_issue3 import acceptance_plants, batch_pairs, meets_figures
     from rlfj_sim.pool import ordered_map
     box = Box.from_params(cp)
     nominal = pp['link_length_m'][0]
     lengths = sorted(args.by_length)
-    longest = nominal * (1.0 + box.length)
-    if pp['model'] != 'single_link' or not nominal < lengths[0] or lengths[-1] > longest + 1e-12:
+    lo, hi = nominal * (1.0 - box.length), nominal * (1.0 + box.length)
+    if (pp['model'] != 'single_link' or len(pp['joints']) != 1 or nominal in lengths
+            or lengths[0] < lo - 1e-12 or lengths[-1] > hi + 1e-12):
         raise SystemExit(f'startup_plan: --by-length needs a single link and lengths within '
-                         f'({nominal:g}, {longest:g}] m, the longer half '
-                         f'of the box; got {lengths}')
+                         f'[{lo:g}, {hi:g}] m, the box, other than the nominal {nominal:g} m; '
+                         f'got {lengths}')
     t0 = time.perf_counter()
-    designed = ordered_map(partial(length_plan, pp, cp, count=args.plants, seed=args.seed,
-                                   knots=args.knots, limit=args.limit_Nm,
-                                   late_limit=args.late_limit_Nm, tail=args.tail_rad),
-                           lengths, 2)
-    plans = np.array([cp['startup_snap'], *designed])
-    print(f'plans for link lengths {[nominal] + lengths} m designed '
-          f'({time.perf_counter() - t0:.0f} s)')
-    plants = [r for r in acceptance_plants(pp, box) if r[1]['link_length_m'][0] > nominal]
-    before = {r[0] for r in batch_pairs(pp, cp, plants, 2) if meets_figures(r[1], r[2])}
-    jobs = [(name, cp, p, [nominal] + lengths, plans) for name, p, _ in plants]
-    after = {name for name, ok in ordered_map(_length_run, jobs, 2) if ok}
-    print(f'{len(plants)} plants longer than {nominal:g} m: {len(before)} meet every figure '
-          f'with the config, {len(after)} with the measured length and its plan; gained '
+    designed = list(ordered_map(partial(length_plan, pp, cp, count=args.plants, seed=args.seed,
+                                        knots=args.knots, limit=args.limit_Nm,
+                                        late_limit=args.late_limit_Nm, tail=args.tail_rad),
+                                lengths, 2))
+    print(f'plans for link lengths {lengths} m designed ({time.perf_counter() - t0:.0f} s)')
+    print('length_plan_lengths_m: [' + ', '.join(f'{v:g}' for v in lengths) + ']')
+    print('length_plan_snaps: [' + ', '.join(f'{v:.6g}' for row in designed for v in row) + ']')
+    table = dict(cp, identify_link_length=True, length_plan_lengths_m=lengths,
+                 length_plan_snaps=[v for row in designed for v in row])
+    short, long = min(nominal, lengths[0]), max(nominal, lengths[-1])
+    plants = [r for r in acceptance_plants(pp, box)
+              if short <= r[1]['link_length_m'][0] <= long]
+    before, after = ({r[0] for r in batch_pairs(pp, c, plants, 2) if meets_figures(r[1], r[2])}
+                     for c in (dict(cp, identify_link_length=False), table))
+    print(f'{len(plants)} plants of {short:g} to {long:g} m: {len(before)} meet every figure '
+          f'with the config, {len(after)} with the length measured and these plans; gained '
           f"{sorted(after - before) or 'none'}, lost {sorted(before - after) or 'none'} "
           f'({time.perf_counter() - t0:.0f} s)')
 
@@ -368,9 +362,10 @@ def main(argv=None) -> int:
                          'gets the plan made for it alone, then runs under it (about 2.5 min)')
     ap.add_argument('--by-length', type=lambda v: [float(x) for x in v.split(',')],
                     metavar='L1,L2,...',
-                    help='no design of the shared plan: plans for these link lengths [m], then '
-                         "check_issue3's longer plants with the length measured (about 7 min "
-                         'for 1.25,1.5)')
+                    help='no design of the shared plan: the plans by length of '
+                         'identify_link_length for these link lengths [m] (the length_plan_* '
+                         "lines), then check_issue3's plants they cover with the length measured "
+                         'against the config without (about 7 min for 1.25,1.5)')
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
     if args.by_length:
