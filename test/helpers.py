@@ -204,3 +204,32 @@ def check_step_values(data, n: int) -> None:
     np.testing.assert_array_equal(cs.u_m2, mc.u_m2)
     np.testing.assert_array_equal(cs.x_norm, 0.5 * i)
     np.testing.assert_allclose(data.clock, i * 1e-3, rtol=0, atol=1e-12)
+
+
+
+def diagnostics_of(msg) -> dict[str, tuple[int, str, dict[str, str]]]:
+    """A DiagnosticArray as {name: (level, message, {key: value})}."""
+    return {s.name: (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message,
+                     status_values(s)) for s in msg.status}
+
+
+def status_values(status) -> dict[str, str]:
+    """The key-value pairs of a DiagnosticStatus."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def last_diagnostics(bag: Path, name: str) -> dict[str, str]:
+    """The key-value pairs of the last /diagnostics status called ``name`` in the bag folder,
+    decoded with mcap-ros2-support."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    values: dict[str, str] = {}
+    for file in sorted(Path(bag).glob('*.mcap')):
+        with open(file, 'rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for _, _, _, msg in reader.iter_decoded_messages(topics=['/diagnostics']):
+                statuses = diagnostics_of(msg)
+                if name in statuses:
+                    values = statuses[name][2]
+    return values

@@ -113,7 +113,8 @@ def test_batch_runs_one_law_per_run_with_the_figures_of_single_runs():
 def test_parameter_rules_name_what_identification_needs():
     with pytest.raises(ParameterError, match="'identify_link_length'.*'corrected'"):
         validate(CONTROLLER_PARAMS, dict(CP, derivative_mode='model'))
-    with pytest.raises(ParameterError, match="'length_plan_lengths_m'.*none equal to link_length_m"):
+    with pytest.raises(ParameterError,
+                       match="'length_plan_lengths_m'.*none equal to link_length_m"):
         validate(CONTROLLER_PARAMS, dict(CP, length_plan_lengths_m=[1.0, 1.5]))
     with pytest.raises(ParameterError, match="'length_plan_snaps'.*entries per length"):
         validate(CONTROLLER_PARAMS, dict(CP, length_plan_snaps=CP['length_plan_snaps'][:40]))

@@ -20,6 +20,7 @@ from rlfj_control.core.params import ParameterError
 from rlfj_msgs.srv import ActuatorFault
 
 from conftest import CONFIG
+from helpers import status_values
 
 # No rclpy signal handlers in pytest's process (as conftest's ros_node): they would outlive the
 # test, and a worker process forked later (rlfj_sim.pool) would inherit a SIGTERM that does not
@@ -105,6 +106,32 @@ def test_controller_parameter_change_is_validated_and_applied_between_samples(co
     controller.on_links(links(1_000_000))
     controller.on_motors(motors(1_000_000))
     assert controller.law.gains.k_L == 20.0
+
+
+@pytest.fixture
+def robust_controller():
+    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'robust.yaml')],
+               signal_handler_options=NO_HANDLERS)
+    node = ControllerNode()
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_controller_reports_the_link_length_it_measured(robust_controller):
+    """robust.yaml (identify_link_length): two samples of a link of 0.7 m falling from zero
+    windup, ddq = -(g / L) sin q; /diagnostics reports the length measured even though it lies
+    outside the plans by length (the law keeps its config)."""
+    node, q, dt = robust_controller, 1.2, 1e-3
+
+    def measured():
+        return float(status_values(node.diagnostics(0.0))['measured_link_length_m'])
+    assert measured() == -1.0
+    for k, dq in enumerate((0.0, -9.8 / 0.7 * math.sin(q) * dt)):
+        node.on_links(links(k * 1_000_000, q=q, dq=dq))
+        node.on_motors(motors(k * 1_000_000, qm=(q, q), dqm=(dq, dq)))
+    assert node.samples == 2 and node.law.identified_length_m is None
+    assert measured() == pytest.approx(0.7, 1e-5)
 
 
 @pytest.fixture

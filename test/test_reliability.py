@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from helpers import step_messages, wait_for_subscribers, wait_until
+from helpers import diagnostics_of, step_messages, wait_for_subscribers, wait_until
 from rclpy.serialization import serialize_message
 
 from rlfj_control.bag.reader import EXPECTED_TYPES, read_bag, read_mcap_independent
@@ -79,12 +79,6 @@ def test_rejections_count_per_reason_and_recent():
 
 
 # --- helpers -------------------------------------------------------------------------------------
-
-def diagnostics_of(msg) -> dict[str, tuple[int, str, dict[str, str]]]:
-    """A DiagnosticArray as {name: (level, message, {key: value})}."""
-    return {s.name: (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message,
-                     {kv.key: kv.value for kv in s.values}) for s in msg.status}
-
 
 class Collect:
     """Messages of a topic received by the test node, in order."""

@@ -347,7 +347,7 @@ class ControllerNode(Node):
             'non_finite_commands': self.non_finite, 'new_time_bases': self.new_time_bases,
             'pending_halves': len(self._links) + len(self._motors),
             'actuators_not_delivering': len(failures),
-            'measured_link_length_m': getattr(self.law, 'identified_length_m', None) or -1.0,
+            'measured_link_length_m': getattr(self.law, 'measured_length_m', None) or -1.0,
             **{f'law_step_{k}_us': v for k, v in self.law_step_us().items()},
         }
         return diagnostic_status('controller', level, message, values)
