@@ -365,7 +365,7 @@ def main(argv=None) -> int:
                     help='no design of the shared plan: the plans by length of '
                          'identify_link_length for these link lengths [m] (the length_plan_* '
                          "lines), then check_issue3's plants they cover with the length measured "
-                         'against the config without (about 7 min for 1.25,1.5)')
+                         'against the config without (about 8.5 min for 1.25,1.5)')
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
     if args.by_length:
