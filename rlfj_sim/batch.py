@@ -227,39 +227,64 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
     return figures.result()
 
 
+def first_fall(pp: Mapping, cp: Mapping, faults: Sequence[FaultAction] = ()):
+    """The law of one run after its first two samples: with identify_link_length it has then
+    measured the link length from the fall and, where its plans cover it, rebuilt itself
+    (``measured_length_m``, ``identified_length_m``; core/length_id.py)."""
+    plant, law, _ = setup(dict(pp, duration_s=pp['dt_s']), cp, faults)
+    lockstep(plant, law, 1, lambda *a: None)
+    return law
+
+
 def _one_law_per_run(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
-    """:func:`simulate_batch` one run at a time: a law with identify_link_length rebuilds its
-    model on the link length of its own run (core/length_id.py), so the runs cannot share one.
-    Each is the single run of its candidate's gains on its plant (the figures of a batch run,
-    test/test_batch.py); ``on_sample`` is called once for each sample index, in proportion to
-    the runs done."""
+    """:func:`simulate_batch` of a config with identify_link_length. A law that rebuilds its
+    model on the link length of its own run (core/length_id.py) cannot serve other runs, so
+    each such run is a single run of its own. The first two samples of a run (:func:`first_fall`)
+    show whether its law rebuilds; a law that does not is, sample for sample, the config
+    without the measurement, so those runs of each candidate go in one batch of that config.
+    The figures are those of single runs (test/test_length_id.py); ``on_sample`` is called once
+    for each sample index, in proportion to the runs done."""
     rows, scales = np.asarray(rows, float), np.asarray(scales, float)
     bp = plants_params(pp, scales)                        # (P, n) per parameter, checked
-    runs = [(c, p) for c in range(len(rows)) for p in range(len(scales))]
     steps = int(round(pp['duration_s'] / pp['dt_s'])) + 1
-    reported = 0
+    total = len(rows) * len(scales)
+    plants = [dict(pp, **{name: [float(v) for v in bp[name][p]] for name in UNCERTAIN})
+              for p in range(len(scales))]
+    groups = []                         # (candidate, plant indices, whether they are batched)
+    for c, row in enumerate(rows):
+        ccp = dict(cp, **row_params(row))
+        rebuilt = [p for p, plant in enumerate(plants)
+                   if first_fall(plant, ccp, faults).identified_length_m is not None]
+        kept = [p for p in range(len(scales)) if p not in rebuilt]
+        groups += [(c, kept, True)] * bool(kept) + [(c, [p], False) for p in rebuilt]
+    out: dict[str, np.ndarray] = {}
+    done = reported = 0
 
-    def progress(i, k):
+    def progress(k, runs):          # sample k of a group of ``runs`` runs after ``done`` runs
         nonlocal reported
-        for j in range(reported, (i * steps + k + 1) // len(runs)):
-            on_sample(j)
-        reported = max(reported, (i * steps + k + 1) // len(runs))
-    parts = []
-    for i, (c, p) in enumerate(runs):
-        plant, law, n = setup(dict(pp, **{name: [float(v) for v in bp[name][p]]
-                                          for name in UNCERTAIN}),
-                              dict(cp, **row_params(rows[c])), faults)
-        figures = Figures((), pp['torque_limit_Nm'])
+        if on_sample is not None:
+            upto = (done * steps + (k + 1) * runs) // total
+            for j in range(reported, upto):
+                on_sample(j)
+            reported = max(reported, upto)
+    for c, runs, batched in groups:
+        if batched:
+            part = simulate_batch(pp, dict(cp, identify_link_length=False), rows[c:c + 1],
+                                  scales[runs], faults, lambda k, w=len(runs): progress(k, w))
+        else:
+            plant, law, n = setup(plants[runs[0]], dict(cp, **row_params(rows[c])), faults)
+            figures = Figures((), pp['torque_limit_Nm'])
 
-        def observe(k, plant, out, i=i):
-            figures(k, plant, out)
-            if on_sample is not None:
-                progress(i, k)
-        with np.errstate(all='ignore'):
-            lockstep(plant, law, n, observe)
-        parts.append(figures.result())
-    return {key: np.array([part[key] for part in parts]).reshape(len(rows), len(scales))
-            for key in parts[0]}
+            def observe(k, run, law_out):
+                figures(k, run, law_out)
+                progress(k, 1)
+            with np.errstate(all='ignore'):
+                lockstep(plant, law, n, observe)
+            part = {key: np.reshape(v, (1, 1)) for key, v in figures.result().items()}
+        for key, v in part.items():
+            out.setdefault(key, np.empty((len(rows), len(scales)), v.dtype))[c, runs] = v[0]
+        done += len(runs)
+    return out
 
 
 _PROGRESS = None        # per-worker count of finished samples (shared memory, set in workers)

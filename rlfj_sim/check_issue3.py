@@ -48,8 +48,8 @@ from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
 from rlfj_control.core.params import UNCERTAIN
-from rlfj_sim.batch import draw_scales, gain_row, simulate_batch
-from rlfj_sim.offline import Trace, lockstep, paper_failure, setup, simulate
+from rlfj_sim.batch import draw_scales, first_fall, gain_row, simulate_batch
+from rlfj_sim.offline import Trace, paper_failure, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUST_CONFIG = ROOT / 'config' / 'robust.yaml'   # the second config (section robust)
@@ -226,7 +226,8 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     t0 = time.perf_counter()
     results = batch_pairs(pp, cp, plants, workers)
     print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '
-          '(batch simulator' + (', one law per run' if cp['identify_link_length'] else '') + ')')
+          '(batch simulator' + (', a law of its own for each run rebuilt on its length'
+                                if cp['identify_link_length'] else '') + ')')
     if cp['identify_link_length']:
         print(f'  {length_measurements(cp, plants)}')
     scales = {name: {k: np.round(v, 3).tolist() for k, v in s.items()} for name, _, s in plants}
@@ -286,8 +287,7 @@ def length_measurements(cp: Mapping, plants) -> str:
     plant (two samples of a run), against the plant's, and on how many it rebuilt itself."""
     errors, rebuilt = [], 0
     for _, p, _ in plants:
-        plant, law, _ = setup(dict(p, duration_s=0.001), cp)
-        lockstep(plant, law, 1, lambda *a: None)
+        law = first_fall(p, cp)
         if law.measured_length_m is not None:
             errors.append(abs(law.measured_length_m / p['link_length_m'][0] - 1.0))
         rebuilt += law.identified_length_m is not None

@@ -93,18 +93,26 @@ def test_identification_serves_a_heavy_corner_that_the_config_alone_does_not():
     assert meets_figures(*pair(plant, CP))
 
 
-def test_batch_runs_one_law_per_run_with_the_figures_of_single_runs():
+def test_batch_runs_one_law_per_rebuilt_run_and_batches_the_rest_with_single_run_figures():
+    """simulate_batch with identify_link_length: the runs whose law rebuilds on the measured
+    length (1.4, 1.2 m) run one law each, the runs outside the plans by length (0.7, 0.8 m) go
+    in one batch of the config without the measurement; each run's figures are its single
+    run's, and the progress counts every sample once, in order."""
     pp = dict(PP, duration_s=1.5)
-    scales = np.ones((2, 8, 1))
-    scales[0, 1], scales[1, 1] = 1.4, 1.2                        # link lengths 1.4 and 1.2 m
+    lengths = (1.4, 0.7, 1.2, 0.8)
+    scales = np.ones((len(lengths), 8, 1))
+    scales[:, 1, 0] = lengths                                    # link_length_m, nominal 1 m
     calls = []
     figs = simulate_batch(pp, CP, gain_row(CP)[None], scales, on_sample=calls.append)
-    assert calls == list(range(len(calls))) and len(calls) == 1501
-    for p, L in enumerate((1.4, 1.2)):
+    assert calls == list(range(1501))
+    for p, L in enumerate(lengths):
         single = simulate_batch(dict(pp, link_length_m=[L]), CP, gain_row(CP)[None],
                                 np.ones((1, 8, 1)))
         for key in ('max_e_1_10', 'max_u_1_10', 'last_at_limit_s', 'finite'):
-            assert figs[key][0, p] == single[key][0, 0], key
+            if L > 1.0:                                          # the same single run
+                assert figs[key][0, p] == single[key][0, 0], key
+            else:                                                # a run of a batch
+                assert figs[key][0, p] == pytest.approx(single[key][0, 0], rel=1e-9), key
     plant, law, _ = setup(PP, CP, batch_shape=(2,))     # a law given a batch refuses it
     with pytest.raises(ValueError, match='one run of one joint per law'):
         lockstep(plant, law, 2, lambda *a: None)
