@@ -108,14 +108,19 @@ def test_controller_parameter_change_is_validated_and_applied_between_samples(co
     assert controller.law.gains.k_L == 20.0
 
 
-@pytest.fixture
-def robust_controller():
-    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'robust.yaml')],
+def controller_of(config: str):
+    """A controller node of the params file ``config`` (fixtures yield from it)."""
+    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / config)],
                signal_handler_options=NO_HANDLERS)
     node = ControllerNode()
     yield node
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+@pytest.fixture
+def robust_controller():
+    yield from controller_of('robust.yaml')
 
 
 def test_controller_reports_the_link_length_it_measured(robust_controller):
@@ -136,12 +141,7 @@ def test_controller_reports_the_link_length_it_measured(robust_controller):
 
 @pytest.fixture
 def tuned_controller():
-    rclpy.init(args=['--ros-args', '--params-file', str(CONFIG / 'tuned.yaml')],
-               signal_handler_options=NO_HANDLERS)
-    node = ControllerNode()
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
+    yield from controller_of('tuned.yaml')
 
 
 def test_controller_parameter_change_continues_the_run_and_fades_the_step(tuned_controller):
