@@ -773,7 +773,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         f_q = float(trig(links.convention, q).reshape(-1)[0])
         windup = abs(float(np.sum(self.Kbar * z)))
         L, why = fall_length(f_q, float(ddq.reshape(-1)[0]), links.gravity, windup,
-                             abs(float(links._mgL[0]) * f_q))
+                             abs(float(links.gravity_torque(q).reshape(-1)[0])))
         if L is None:
             self.length_note = f'link length not measured: {why}; the config stays'
             return False
