@@ -13,7 +13,7 @@ from rlfj_control.core.config import node_params
 from rlfj_control.core.model import model_from_params
 from rlfj_control.core.params import CONTROLLER_PARAMS, UNCERTAIN, ParameterError, validate
 from rlfj_sim.batch import plants_params
-from rlfj_sim.check_issue3 import random_plants
+from rlfj_sim.check_issue3 import RANDOM_PLANTS, SEED, random_plants
 from rlfj_sim.offline import setup, simulate
 
 from conftest import CONFIG
@@ -26,7 +26,7 @@ CP = dict(node_params(CONFIG / 'robust.yaml', 'controller'), identify_link_lengt
 
 def worst_random_plant():
     """check_issue3's random#15 (seed 3): m x1.45, L x1.34, J x1.24 / 1.31."""
-    return random_plants(PP, 20, 3, Box.from_params(CP))[15]
+    return random_plants(PP, RANDOM_PLANTS, SEED, Box.from_params(CP))[15]
 
 
 def test_robust_config_uses_it_and_the_rule_needs_a_command_limit():

@@ -267,9 +267,10 @@ def test_corrected_mode_with_integral_keeps_an_off_nominal_plant_that_model_mode
     """config/robust.yaml (link-level observer of the measured acceleration residual, start-up
     planned at the second sample, k_I_L) against tuned.yaml on random plant #17 of
     check_issue3 (seed 3), 3 s, both actuators, +/-50 N m."""
-    from rlfj_sim.check_issue3 import random_plants
+    from rlfj_sim.check_issue3 import RANDOM_PLANTS, SEED, random_plants
     box = bnd.Box.from_params(node_params(CONFIG / 'tuned.yaml', 'controller'))
-    name, plant, _ = random_plants(node_params(CONFIG / 'tuned.yaml', 'plant'), 20, 3, box)[17]
+    name, plant, _ = random_plants(node_params(CONFIG / 'tuned.yaml', 'plant'), RANDOM_PLANTS,
+                                   SEED, box)[17]
     plant = dict(plant, duration_s=3.0)
     errors = {}
     for config in ('tuned.yaml', 'robust.yaml'):
@@ -300,12 +301,13 @@ def test_divergence_split_tells_an_unstable_loop_from_saturation():
     (k_I_L = 300 /s; both diverge with the limit), corner++------ (heavy link, soft springs,
     light rotors) diverges also without any torque limit, random#15 only with it. 4 s runs:
     both have diverged by then."""
-    from rlfj_sim.check_issue3 import corner_plants, random_plants, unlimited_split
+    from rlfj_sim.check_issue3 import (RANDOM_PLANTS, SEED, corner_plants, random_plants,
+                                       unlimited_split)
     pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=4.0)
     cp = dict(node_params(CONFIG / 'robust.yaml', 'controller'), **EARLIER_ROBUST_GAINS,
               identify_link_length=False)   # the split was measured on the nominal model
     box = bnd.Box.from_params(cp)
-    named = dict((n, (n, p, s)) for n, p, s in random_plants(pp, 20, 3, box)
+    named = dict((n, (n, p, s)) for n, p, s in random_plants(pp, RANDOM_PLANTS, SEED, box)
                  + corner_plants(pp, box))
     unstable = unlimited_split(pp, cp, [named['corner++------']], 2)
     saturated = unlimited_split(pp, cp, [named['random#15']], 2)

@@ -71,10 +71,10 @@ def test_snap_plan_keeps_an_off_nominal_plant_the_psi_start_up_loses():
     """random#03 of check_issue3 (m x1.39, L x1.09, K_2 x0.59): robust.yaml with the designed
     snap plan tracks from 1 s; the same config with the psi start-up of 1 s misses 2e-2 rad,
     and diverges without the anti-windup (anti_windup false)."""
-    from rlfj_sim.check_issue3 import random_plants
+    from rlfj_sim.check_issue3 import RANDOM_PLANTS, SEED, random_plants
     cp = node_params(CONFIG / 'robust.yaml', 'controller')
-    name, plant, _ = random_plants(node_params(CONFIG / 'robust.yaml', 'plant'), 20, 3,
-                                   Box.from_params(cp))[3]
+    name, plant, _ = random_plants(node_params(CONFIG / 'robust.yaml', 'plant'), RANDOM_PLANTS,
+                                   SEED, Box.from_params(cp))[3]
     plant = dict(plant, duration_s=2.5)
     errors = {}
     runs = (('snap', 'snap', cp['startup_s'], True),
