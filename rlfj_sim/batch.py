@@ -211,7 +211,7 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
     if workers > 1 and max(len(rows), len(scales)) > 1:
         return _simulate_split(pp, cp, rows, scales, faults, on_sample, workers)
     if cp['identify_link_length'] and len(rows) * len(scales) > 1:
-        return _one_law_per_run(pp, cp, rows, scales, faults, on_sample)
+        return _split_by_rebuild(pp, cp, rows, scales, faults, on_sample)
     gains = gains_of_rows(rows)
     bp = plants_params(pp, scales)
     shape = (len(gains.alpha), len(scales))
@@ -236,7 +236,7 @@ def first_fall(pp: Mapping, cp: Mapping, faults: Sequence[FaultAction] = ()):
     return law
 
 
-def _one_law_per_run(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
+def _split_by_rebuild(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
     """:func:`simulate_batch` of a config with identify_link_length. A law that rebuilds its
     model on the link length of its own run (core/length_id.py) cannot serve other runs, so
     each such run is a single run of its own. The first two samples of a run (:func:`first_fall`)

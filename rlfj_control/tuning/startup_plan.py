@@ -219,6 +219,11 @@ def design(prob: Problem, knots: int, limit: float, late_limit: float, tail: flo
     return snap
 
 
+def params_line(name: str, values) -> str:
+    """A params file's line ``name: [v, ...]`` of the designed values (6 significant digits)."""
+    return f'{name}: [' + ', '.join(f'{v:.6g}' for v in values) + ']'
+
+
 def summary(prob: Problem, snap, limit: float, late_limit: float) -> str:
     U, _ = prob.torques(snap)
     peak = np.abs(U).max(axis=(1, 2))
@@ -327,10 +332,11 @@ def by_length(pp: dict, cp: dict, args) -> None:
                                         late_limit=args.late_limit_Nm, tail=args.tail_rad),
                                 lengths, 2))
     print(f'plans for link lengths {lengths} m designed ({time.perf_counter() - t0:.0f} s)')
-    print('length_plan_lengths_m: [' + ', '.join(f'{v:g}' for v in lengths) + ']')
-    print('length_plan_snaps: [' + ', '.join(f'{v:.6g}' for row in designed for v in row) + ']')
+    snaps = [v for row in designed for v in row]
+    print(params_line('length_plan_lengths_m', lengths))
+    print(params_line('length_plan_snaps', snaps))
     table = dict(cp, identify_link_length=True, length_plan_lengths_m=lengths,
-                 length_plan_snaps=[v for row in designed for v in row])
+                 length_plan_snaps=snaps)
     short, long = min(nominal, lengths[0]), max(nominal, lengths[-1])
     plants = [r for r in acceptance_plants(pp, box)
               if short <= r[1]['link_length_m'][0] <= long]
@@ -386,7 +392,7 @@ def main(argv=None) -> int:
     snap = design(prob, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
     print(f'designed: {summary(prob, snap, args.limit_Nm, args.late_limit_Nm)} '
           f'({time.perf_counter() - t0:.0f} s)')
-    print('startup_snap: [' + ', '.join(f'{v:.6g}' for v in snap) + ']')
+    print(params_line('startup_snap', snap))
     return 0
 
 
