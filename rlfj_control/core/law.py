@@ -615,8 +615,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         links, n = self.links, self.n
         if type(links).__name__ == 'SingleLink':
             kind = kernel.SINGLE
-            lp = np.concatenate((np.broadcast_to(links._mL2, (n,)),
-                                 np.broadcast_to(links._mgL, (n,)), [links.gravity]))
+            lp = np.concatenate((np.broadcast_to(links.mL2, (n,)),
+                                 np.broadcast_to(links.mgL, (n,)), [links.gravity]))
         else:
             kind = kernel.TWO
             lp = np.concatenate((links.theta(), [links.gravity]))

@@ -59,18 +59,20 @@ class SingleLink:
     def n(self) -> int:
         return int(np.shape(self.mass)[-1])
 
-    # m L^2 and m g L, evaluated once (frozen: cached_property fills the instance dict)
+    # evaluated once (frozen: cached_property fills the instance dict)
     @cached_property
-    def _mL2(self) -> np.ndarray:
+    def mL2(self) -> np.ndarray:
+        """m L^2 per joint [kg m^2]: the constant M of (2.1)."""
         return self.mass * self.length ** 2
 
     @cached_property
-    def _mgL(self) -> np.ndarray:
+    def mgL(self) -> np.ndarray:
+        """m g L per joint [N m]: the amplitude of G(q) (2.1)."""
         return self.mass * self.gravity * self.length
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """M(q) (2.1), an n x n matrix."""
-        return np.diag(self._mL2)
+        return np.diag(self.mL2)
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """V_m(q, dq) (2.1), an n x n matrix (zero for uncoupled single links)."""
@@ -78,7 +80,7 @@ class SingleLink:
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """G(q) (2.1), q (..., n), or one joint's float (with math, see :meth:`as_floats`)."""
-        return self._mgL * trig(self.convention, q)
+        return self.mgL * trig(self.convention, q)
 
     def as_floats(self) -> 'SingleLink':
         """This link of one joint with Python floats for its parameters and m L^2, m g L (the
@@ -87,17 +89,17 @@ class SingleLink:
         if np.shape(self.mass) != (1,):
             raise ValueError(f'SingleLink.as_floats: one joint only, not {np.shape(self.mass)}')
         out = SingleLink(float(self.mass[0]), float(self.length[0]), self.gravity, self.convention)
-        out.__dict__.update(_mL2=float(self._mL2[0]), _mgL=float(self._mgL[0]))
+        out.__dict__.update(mL2=float(self.mL2[0]), mgL=float(self.mgL[0]))
         return out
 
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Link acceleration solving M(q) ddq = tau - V_m dq - G (2.1), (..., n)."""
-        return (tau - self.gravity_torque(q)) / self._mL2
+        return (tau - self.gravity_torque(q)) / self.mL2
 
     # --- batched forms (arrays of shape (..., n): many points at once), used by the law -----
     def theta(self) -> np.ndarray:
         """Base parameters [m L^2 per joint, m L per joint]."""
-        return np.concatenate((self._mL2, self.mass * self.length))
+        return np.concatenate((self.mL2, self.mass * self.length))
 
     def with_params(self, mass, length) -> 'SingleLink':
         return SingleLink(np.asarray(mass, float), np.asarray(length, float), self.gravity,
@@ -108,7 +110,7 @@ class SingleLink:
         n = q.shape[-1]
         out = np.zeros(np.broadcast_shapes(q.shape, np.shape(self.mass)) + (n,))
         idx = np.arange(n)
-        out[..., idx, idx] = self._mL2
+        out[..., idx, idx] = self.mL2
         return out
 
     def coriolis_b(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -117,15 +119,15 @@ class SingleLink:
 
     def gravity_b(self, q: np.ndarray) -> np.ndarray:
         """G(q) at the points q (..., n)."""
-        return self._mgL * _trig(self.convention)(q)
+        return self.mgL * _trig(self.convention)(q)
 
     def forward_b(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq = M^-1 (tau - V_m dq - G) at the points (..., n) (3.42)."""
-        return (tau - self.gravity_b(q)) / self._mL2
+        return (tau - self.gravity_b(q)) / self.mL2
 
     def mv_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """M(q) a + V_m(q, dq) v + G(q) at the points (..., n)."""
-        return self._mL2 * a + self.gravity_b(q)
+        return self.mL2 * a + self.gravity_b(q)
 
     def regressor_b(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray,
                     a: np.ndarray) -> np.ndarray:
