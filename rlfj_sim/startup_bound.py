@@ -171,16 +171,13 @@ def _program(pp, cp, tol, t_on, t_end, dt, q_range, around=None, windup_gap=None
     ``around`` (N,), m g L sin linearised about those mid positions (one SLP step, within a
     trust region of 0.1 rad). ``windup_gap``: |z_1 - z_2| <= it at every step. Returns (scipy
     result or None if infeasible, (nx, iu1, iu2, ig, iP))."""
-    start = start or initial_start(pp)
-    N = int(round((t_end - start.t0) / dt))
     lo, hi = q_range or (np.pi / 2 - 0.6, np.pi / 2 + 1.2)
     if not 0.0 <= lo < hi <= np.pi:
         raise ValueError(f'startup_bound: q_range [{lo}, {hi}] must lie inside [0, pi]')
-    gravity = ('around', around) if around is not None \
-        else ('range', np.full(N, lo), np.full(N, hi))
+    gravity = ('around', around) if around is not None else ('range', lo, hi)
     lp = _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap, start)
-    lp.rows += [r for k in range(N + 1) for r in ({6 * k: 1.0}, {6 * k: -1.0})]
-    lp.rhs += [v for _ in range(N + 1) for v in (hi, -lo)]
+    lp.rows += [r for k in range(lp.N + 1) for r in ({6 * k: 1.0}, {6 * k: -1.0})]
+    lp.rhs += [v for _ in range(lp.N + 1) for v in (hi, -lo)]
     return lp.solve(lp.peak_objective()), lp.idx
 
 
@@ -224,7 +221,7 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None, start=None
     part (inputs u1, u2 and gravity g held over each interval of dt), the state of ``start``
     (default :func:`initial_start`) at its t0, u_i = 0 for its failed actuators, |u_i|
     <= P, |e_L| <= tol at the samples from t_on, |z_1 - z_2| <= windup_gap (None: free), and
-    gravity by ``gravity``: ('range', lo, hi) with (N,) arrays: g_k between the chord and 9
+    gravity by ``gravity``: ('range', lo, hi) with (N,) arrays or scalars: g_k between the chord and 9
     tangents of m g L sin over [lo_k, hi_k] (inside [0, pi]: sin concave) at the interval's mid
     position; ('around', a): m g L sin linearised about the mid positions a (N,), |q_mid - a|
     <= 0.1 rad; ('any',): |g| <= m g L, which holds for any q."""
@@ -267,6 +264,8 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None, start=None
     bounds = [(None, None)] * nv
     for a in start.failed:                               # a failed actuator gives no torque
         bounds[(iu1, iu2)[a - 1]:(iu1, iu2)[a - 1] + N] = [(0.0, 0.0)] * N
+    if gravity[0] == 'range':
+        ranges = [np.broadcast_to(np.asarray(b, float), (N,)) for b in gravity[1:]]
     for k in range(N):
         mid = {6 * k: 0.5, 6 * (k + 1): 0.5}             # q at the interval's middle
         for iu in (iu1, iu2):                            # |u_i| <= P
@@ -281,7 +280,7 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None, start=None
             rows += [dict(mid), {j: -c for j, c in mid.items()}]
             rhs += [a + 0.1, -(a - 0.1)]
         else:
-            lo, hi = gravity[1][k], gravity[2][k]
+            lo, hi = ranges[0][k], ranges[1][k]
             if hi > lo:   # g >= m g L (sin lo + chord (q - lo)): sin lies above its chord
                 chord = (np.sin(hi) - np.sin(lo)) / (hi - lo)
                 rows.append({ig + k: -1.0, **{j: mgl * chord * c for j, c in mid.items()}})
