@@ -349,10 +349,9 @@ def by_length(pp: dict, cp: dict, args) -> None:
 
 
 def main(argv=None) -> int:
-    from rlfj_sim.check_issue3 import load
+    from rlfj_sim.check_issue3 import ROBUST_CONFIG, load
     ap = argparse.ArgumentParser(prog='startup_plan', description=__doc__.splitlines()[0])
-    ap.add_argument('--config', type=Path,
-                    default=Path(__file__).resolve().parents[2] / 'config' / 'robust.yaml')
+    ap.add_argument('--config', type=Path, default=ROBUST_CONFIG)
     ap.add_argument('--knots', type=int, default=KNOTS)
     ap.add_argument('--limit-Nm', type=float, default=LIMIT_NM)
     ap.add_argument('--late-limit-Nm', type=float, default=LATE_LIMIT_NM)
