@@ -211,7 +211,12 @@ def simulate_batch(pp: Mapping, cp: Mapping, rows: np.ndarray, scales: np.ndarra
     if workers > 1 and max(len(rows), len(scales)) > 1:
         return _simulate_split(pp, cp, rows, scales, faults, on_sample, workers)
     if cp['identify_link_length'] and len(rows) * len(scales) > 1:
-        return _split_by_rebuild(pp, cp, rows, scales, faults, on_sample)
+        return _split_by_length(pp, cp, rows, scales, faults, on_sample)
+    return _run_batch(pp, cp, rows, scales, faults, on_sample)
+
+
+def _run_batch(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
+    """The batch of :func:`simulate_batch` in this process, one law for all its runs."""
     gains = gains_of_rows(rows)
     bp = plants_params(pp, scales)
     shape = (len(gains.alpha), len(scales))
@@ -236,27 +241,33 @@ def first_fall(pp: Mapping, cp: Mapping, faults: Sequence[FaultAction] = ()):
     return law
 
 
-def _split_by_rebuild(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
-    """:func:`simulate_batch` of a config with identify_link_length. A law that rebuilds its
-    model on the link length of its own run (core/length_id.py) cannot serve other runs, so
-    each such run is a single run of its own. The first two samples of a run (:func:`first_fall`)
-    show whether its law rebuilds; a law that does not is, sample for sample, the config
-    without the measurement, so those runs of each candidate go in one batch of that config.
-    The figures are those of single runs (test/test_length_id.py); ``on_sample`` is called once
-    for each sample index, in proportion to the runs done."""
+def _split_by_length(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.ndarray]:
+    """:func:`simulate_batch` of a config with identify_link_length. A law rebuilds its model
+    on the link length measured in its runs (core/length_id.py), so it can serve only runs
+    that measure the same length: one plant under any gains, and at times other plants of that
+    link length (length_id.LENGTH_DECIMALS). The first two samples of each run
+    (:func:`first_fall`) show the length its law rebuilds on, if any. Runs whose law does not rebuild are, sample for
+    sample, runs of the config without the measurement, and go in one batch of that config; the
+    others in one batch per length measured. A batch is a grid (candidates x plants): the
+    candidates that found the same plants for a length share one (the tuner: every candidate
+    on one plant, and all on the plants whose law does not rebuild). The figures are those of
+    single runs (test/test_length_id.py); ``on_sample`` is called once for each sample index,
+    in proportion to the runs done."""
     rows, scales = np.asarray(rows, float), np.asarray(scales, float)
     bp = plants_params(pp, scales)                        # (P, n) per parameter, checked
     steps = int(round(pp['duration_s'] / pp['dt_s'])) + 1
     total = len(rows) * len(scales)
     plants = [dict(pp, **{name: [float(v) for v in bp[name][p]] for name in UNCERTAIN})
               for p in range(len(scales))]
-    groups = []                         # (candidate, plant indices, whether they are batched)
+    groups: dict[tuple, list] = {}    # (length rebuilt on or None, plants) -> candidates
     for c, row in enumerate(rows):
+        by_length: dict[float | None, list] = {}
         ccp = dict(cp, **row_params(row))
-        rebuilt = [p for p, plant in enumerate(plants)
-                   if first_fall(plant, ccp, faults).identified_length_m is not None]
-        kept = [p for p in range(len(scales)) if p not in rebuilt]
-        groups += [(c, kept, True)] * bool(kept) + [(c, [p], False) for p in rebuilt]
+        for p, plant in enumerate(plants):
+            length = first_fall(plant, ccp, faults).identified_length_m
+            by_length.setdefault(length, []).append(p)
+        for length, ps in by_length.items():
+            groups.setdefault((length, tuple(ps)), []).append(c)
     out: dict[str, np.ndarray] = {}
     done = reported = 0
 
@@ -267,23 +278,13 @@ def _split_by_rebuild(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.n
             for j in range(reported, upto):
                 on_sample(j)
             reported = max(reported, upto)
-    for c, runs, batched in groups:
-        if batched:
-            part = simulate_batch(pp, dict(cp, identify_link_length=False), rows[c:c + 1],
-                                  scales[runs], faults, lambda k, w=len(runs): progress(k, w))
-        else:
-            plant, law, n = setup(plants[runs[0]], dict(cp, **row_params(rows[c])), faults)
-            figures = Figures((), pp['torque_limit_Nm'])
-
-            def observe(k, run, law_out):
-                figures(k, run, law_out)
-                progress(k, 1)
-            with np.errstate(all='ignore'):
-                lockstep(plant, law, n, observe)
-            part = {key: np.reshape(v, (1, 1)) for key, v in figures.result().items()}
+    for (length, ps), cs in groups.items():
+        runs, ps = len(cs) * len(ps), list(ps)
+        part = _run_batch(pp, dict(cp, identify_link_length=length is not None), rows[cs],
+                          scales[ps], faults, lambda k, w=runs: progress(k, w))
         for key, v in part.items():
-            out.setdefault(key, np.empty((len(rows), len(scales)), v.dtype))[c, runs] = v[0]
-        done += len(runs)
+            out.setdefault(key, np.empty((len(rows), len(scales)), v.dtype))[np.ix_(cs, ps)] = v
+        done += runs
     return out
 
 

@@ -226,7 +226,7 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
     t0 = time.perf_counter()
     results = batch_pairs(pp, cp, plants, workers)
     print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '
-          '(batch simulator' + (', a law of its own for each run rebuilt on its length'
+          '(batch simulator' + (', one law per length measured for the runs rebuilt on it'
                                 if cp['identify_link_length'] else '') + ')')
     if cp['identify_link_length']:
         print(f'  {length_measurements(cp, plants)}')

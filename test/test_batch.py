@@ -38,7 +38,7 @@ def single_params(pp, cp, row, scale):
 def test_every_batch_run_equals_its_single_run(config, duration):
     pp = node_params(CONFIG / config, 'plant')
     cp = node_params(CONFIG / config, 'controller')
-    cp['identify_link_length'] = False     # one law per run then (test_length_id.py)
+    cp['identify_link_length'] = False     # one law per measured length then (test_length_id.py)
     pp['duration_s'] = duration
     faults = [parse_fault('joint1:2@0.6', pp['joints'])]
     rows = candidates(cp, 3, seed=1)

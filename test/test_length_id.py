@@ -1,6 +1,6 @@
 """identify_link_length (core/length_id.py): the link length from the first fall, the plans by
 length, the law rebuilt on the measured length, its parameter rules and the batch simulator's
-one law per run."""
+one law per measured length."""
 import numpy as np
 import pytest
 
@@ -10,7 +10,7 @@ from rlfj_control.core.length_id import LengthPlans, fall_length
 from rlfj_control.core.law import make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
 from rlfj_control.core.startup import SnapPlan
-from rlfj_sim.batch import simulate_batch, gain_row
+from rlfj_sim.batch import gain_row, gains_of_rows, simulate_batch
 from rlfj_sim.check_issue3 import corner_plants, meets_figures, pair
 from rlfj_sim.offline import lockstep, setup
 
@@ -37,6 +37,7 @@ def test_fall_length_is_the_formula_where_the_rule_holds_and_says_why_not_elsewh
     assert 'not a fall from zero windup' in fall_length(1.0, -9.8, 9.8, 0.2, 9.8)[1]
     assert 'does not fall' in fall_length(1.0, 2.0, 9.8, 0.0, 9.8)[1]
     assert fall_length(1.0, 0.0, 9.8, 0.0, 9.8)[0] is None
+    assert fall_length(1.0, -9.8 / (1.3 + 4e-7), 9.8, 0.0, 9.8)[0] == 1.3   # to 1 um
 
 
 def test_plans_by_length_hold_the_config_plan_and_interpolate_to_plans_at_rest():
@@ -93,28 +94,34 @@ def test_identification_serves_a_heavy_corner_that_the_config_alone_does_not():
     assert meets_figures(*pair(plant, CP))
 
 
-def test_batch_runs_one_law_per_rebuilt_run_and_batches_the_rest_with_single_run_figures():
+def test_batch_shares_a_law_among_runs_of_one_length_and_gives_single_run_figures():
     """simulate_batch with identify_link_length: the runs whose law rebuilds on the measured
-    length (1.4, 1.2 m) run one law each, the runs outside the plans by length (0.7, 0.8 m) go
-    in one batch of the config without the measurement; each run's figures are its single
-    run's, and the progress counts every sample once, in order."""
+    length go in one batch per length and plant, over both candidates (1.4 m, 1.2 m, and 1.4 m
+    with another rotor inertia, whose first windup moves the measured length by some um), the
+    runs outside the plans by length (0.7, 0.8 m) in one batch of the config without the
+    measurement per candidate; each run's figures are its single run's, and the progress
+    counts every sample once, in order. One law serves the candidates of a plant; a law whose
+    runs measure different lengths refuses them."""
     pp = dict(PP, duration_s=1.5)
-    lengths = (1.4, 0.7, 1.2, 0.8)
+    lengths = (1.4, 0.7, 1.2, 1.4, 0.8)
     scales = np.ones((len(lengths), 8, 1))
     scales[:, 1, 0] = lengths                                    # link_length_m, nominal 1 m
+    scales[3, 2, 0] = 1.3                                        # J1_kgm2: another rotor
+    rows = gain_row(CP)[None] * np.array([[1.0], [1.1]])         # two candidates
     calls = []
-    figs = simulate_batch(pp, CP, gain_row(CP)[None], scales, on_sample=calls.append)
+    figs = simulate_batch(pp, CP, rows, scales, on_sample=calls.append)
     assert calls == list(range(1501))
-    for p, L in enumerate(lengths):
-        single = simulate_batch(dict(pp, link_length_m=[L]), CP, gain_row(CP)[None],
-                                np.ones((1, 8, 1)))
-        for key in ('max_e_1_10', 'max_u_1_10', 'last_at_limit_s', 'finite'):
-            if L > 1.0:                                          # the same single run
-                assert figs[key][0, p] == single[key][0, 0], key
-            else:                                                # a run of a batch
-                assert figs[key][0, p] == pytest.approx(single[key][0, 0], rel=1e-9), key
-    plant, law, _ = setup(PP, CP, batch_shape=(2,))     # a law given a batch refuses it
-    with pytest.raises(ValueError, match='one run of one joint per law'):
+    for c in range(2):
+        for p in range(len(lengths)):
+            single = simulate_batch(pp, CP, rows[c:c + 1], scales[p:p + 1])
+            for key in ('max_e_1_10', 'max_u_1_10', 'last_at_limit_s', 'finite'):
+                assert figs[key][c, p] == pytest.approx(single[key][0, 0], rel=1e-9), key
+    plant, law, _ = setup(dict(PP, link_length_m=[1.4]), CP, (), gains_of_rows(rows), (2, 1))
+    lockstep(plant, law, 2, lambda *a: None)
+    assert law.identified_length_m == pytest.approx(1.4, rel=1e-4)
+    two = dict(PP, link_length_m=[[1.4], [1.2]])
+    plant, law, _ = setup(two, CP, batch_shape=(2, 1))
+    with pytest.raises(ValueError, match='measured different ones: 1.19.* m, 1.39.* m'):
         lockstep(plant, law, 2, lambda *a: None)
 
 

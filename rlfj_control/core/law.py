@@ -764,16 +764,27 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         """identify_link_length at the second sample: the link length from the fall
         (:func:`.length_id.fall_length`) at the mean q, z of the two samples and the measured
         acceleration ddq; where the plans cover it, the law is rebuilt on it. Returns whether
-        it was (``length_note`` says what was found either way)."""
-        if q.size != 1:
-            raise ValueError('identify_link_length: one run of one joint per law (the model is '
-                             f'rebuilt on that run\'s length); got states of shape {q.shape}')
+        it was (``length_note`` says what was found either way).
+
+        One joint; a batch of runs only if every run measures the same length (the model is
+        rebuilt on one length): runs of one plant under other gains do
+        (:data:`.length_id.LENGTH_DECIMALS`)."""
+        if q.shape[-1] != 1:
+            raise ValueError('identify_link_length: one joint per law (the model is rebuilt on '
+                             f'its length); got states of shape {q.shape}')
         links, plans = self.nominal.links, self.length_plans
         self.length_plans = None                  # measured once, at the start-up's plan
-        f_q = float(trig(links.convention, q).reshape(-1)[0])
-        windup = abs(float(np.sum(self.Kbar * z)))
-        L, why = fall_length(f_q, float(ddq.reshape(-1)[0]), links.gravity, windup,
-                             abs(float(links.gravity_torque(q).reshape(-1)[0])))
+        f_q = trig(links.convention, q).reshape(-1)
+        windup = np.abs(np.sum(self.Kbar * z, axis=(-2, -1))).reshape(-1)
+        g_q = np.abs(links.gravity_torque(q)).reshape(-1)
+        found = [fall_length(float(f), float(a), links.gravity, float(w), float(g))
+                 for f, a, w, g in zip(f_q, ddq.reshape(-1), windup, g_q)]
+        lengths = {L for L, _ in found}
+        if len(lengths) > 1:
+            raise ValueError('identify_link_length: the runs of a batch share one law, rebuilt '
+                             'on one length, but they measured different ones: '
+                             + ', '.join(sorted(f'{L} m' for L in lengths)))
+        L, why = found[0]
         if L is None:
             self.length_note = f'link length not measured: {why}; the config stays'
             return False

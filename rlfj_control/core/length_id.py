@@ -34,13 +34,22 @@ import numpy as np
 WINDUP_FRACTION = 0.01
 #: Smallest |f(q)| (sin q or cos q) at which the fall is measured.
 MIN_GRAVITY_FACTOR = 0.1
+#: L_hat is rounded to this many decimals of a metre (1 um). The fall measures L to about 2e-4
+#: relative (T_L's share of it, check_issue3), so the rounding loses nothing; what it gains:
+#: runs of one plant under other gains, whose falls differ only through the first command (about
+#: 1e-11 relative), measure the same length and so share one rebuilt law in a batch
+#: (rlfj_sim.batch: the tuner's candidates). Other plants of one link length mostly do not: the
+#: mass (through T_L) and the rotors and springs (through the first windup) move L_hat by up to
+#: 5e-5 relative (1.49990-1.49998 m on the 128 corners of 1.5 m).
+LENGTH_DECIMALS = 6
 
 
 def fall_length(f_q: float, ddq: float, gravity: float, windup_torque: float,
                 gravity_torque: float) -> tuple[float | None, str]:
     """(L_hat [m], '') from the fall ddq = -(g / L) f(q) (module docstring), or (None, why not).
 
-    ``f_q``: sin q or cos q at the sample; ``ddq`` the measured link acceleration [rad/s^2];
+    L_hat is rounded to LENGTH_DECIMALS. ``f_q``: sin q or cos q at the sample; ``ddq`` the
+    measured link acceleration [rad/s^2];
     ``windup_torque`` |K_bar_hat_T z| and ``gravity_torque`` m_hat g L_hat |f(q)| of the nominal
     model [N m], for the zero-windup rule."""
     if abs(f_q) < MIN_GRAVITY_FACTOR:
@@ -48,7 +57,7 @@ def fall_length(f_q: float, ddq: float, gravity: float, windup_torque: float,
     if windup_torque > WINDUP_FRACTION * gravity_torque:
         return None, (f'windup torque {windup_torque:.3g} N m > {WINDUP_FRACTION:g} of the '
                       f'gravity torque {gravity_torque:.3g} N m (not a fall from zero windup)')
-    L = -gravity * f_q / ddq if ddq != 0.0 else math.inf
+    L = round(-gravity * f_q / ddq, LENGTH_DECIMALS) if ddq != 0.0 else math.inf
     if not (math.isfinite(L) and L > 0.0):
         return None, f'the link does not fall with gravity (ddq {ddq:.3g} rad/s^2)'
     return L, ''
