@@ -46,6 +46,21 @@ def test_a_gain_change_keeps_the_start_up_reference_and_the_integral():
     assert 0.0 < np.max(np.abs(u[k:] - u0[k:])) < 1.0           # new gains act, no re-start
 
 
+@pytest.mark.parametrize('change', [{'link_mass_kg': [1.05]}, {'link_mass_kg': [1.5]},
+                                    {'K1_Nm_per_rad': [12.0]}])
+def test_a_model_change_in_corrected_mode_moves_the_commands_by_little(change):
+    """robust.yaml ('corrected'): the measured-acceleration residual compares the measured
+    link acceleration with the model's over the last two samples. After a change of the model
+    both must be the new model's: with the previous sample's from the old model, a link mass 5 %
+    off sent u_m1 from 1.4 to the 50 N m limit at the change (and the fade made it worse)."""
+    u0, e0, _ = _run('robust.yaml')
+    u, e, law = _run('robust.yaml', change=change)
+    k = int(round(T_CHANGE * 1000))
+    assert law.continues_run
+    assert np.max(np.abs(u[k:] - u0[k:])) < 1.0                  # N m; was 48-51 N m
+    assert np.max(np.abs(e[k:])) < 1.5 * np.max(np.abs(e0[k:]))
+
+
 def test_no_continuation_across_derivative_modes():
     tuned = node_params(CONFIG / 'tuned.yaml', 'controller')
     old = make_law(tuned)
