@@ -246,13 +246,13 @@ def _split_by_length(pp, cp, rows, scales, faults, on_sample) -> dict[str, np.nd
     on the link length measured in its runs (core/length_id.py), so it can serve only runs
     that measure the same length: one plant under any gains, and at times other plants of that
     link length (length_id.LENGTH_DECIMALS). The first two samples of each run
-    (:func:`first_fall`) show the length its law rebuilds on, if any. Runs whose law does not rebuild are, sample for
-    sample, runs of the config without the measurement, and go in one batch of that config; the
-    others in one batch per length measured. A batch is a grid (candidates x plants): the
-    candidates that found the same plants for a length share one (the tuner: every candidate
-    on one plant, and all on the plants whose law does not rebuild). The figures are those of
-    single runs (test/test_length_id.py); ``on_sample`` is called once for each sample index,
-    in proportion to the runs done."""
+    (:func:`first_fall`) show the length its law rebuilds on, if any. Runs whose law does not
+    rebuild are, sample for sample, runs of the config without the measurement, and go in one
+    batch of that config; the others in one batch per length measured. A batch is a grid
+    (candidates x plants): the candidates that found the same plants for a length share one
+    (the tuner: every candidate on one plant, and all on the plants whose law does not
+    rebuild). The figures are those of single runs (test/test_length_id.py); ``on_sample`` is
+    called once for each sample index, in proportion to the runs done."""
     rows, scales = np.asarray(rows, float), np.asarray(scales, float)
     bp = plants_params(pp, scales)                        # (P, n) per parameter, checked
     steps = int(round(pp['duration_s'] / pp['dt_s'])) + 1
