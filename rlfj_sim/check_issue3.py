@@ -16,6 +16,8 @@ Sections (each can be chosen with ``--only``):
   without any torque limit: the line after the divergence check says how many diverge still
   (the loop is unstable on them) and how many do not (saturation is the cause).
   ``--true-model`` also runs the failing plants with the true plant as the controller's model;
+  ``--true-model-at T`` runs every plant with the true plant switched in as the model at T s
+  (the run-time parameter change), the most a model measured by then could serve;
   ``--bound`` asks rlfj_sim.startup_bound of each failing plant whether any input within the
   torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all, and one with equal
   windups (3.7), and rlfj_sim.failure_bound of each plant that misses the failure figure
@@ -211,7 +213,8 @@ def section_nominal(rep: Report, config: Path) -> None:
 
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
                    workers: int, verbose: bool = True, true_model: bool = False,
-                   limit: bool = True, bound: bool = False) -> tuple[str, Mapping] | None:
+                   limit: bool = True, bound: bool = False,
+                   true_model_at: float | None = None) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
     rating = max(pp['torque_limit_Nm'])
     if not limit:
@@ -241,6 +244,8 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
           f"({sum(g.startswith('random') for g in good)} of {count} random)")
     if true_model and len(good) < len(results):
         print(f"  {true_model_split(cp, [p for p in plants if p[0] not in good], workers)}")
+    if true_model_at is not None:
+        print(f'  {switched_split(cp, plants, good, true_model_at, workers)}')
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
     if not limit:           # bounded errors need not mean torques an actuator can give
         big = max(results, key=lambda r: max(r[1]['max_u_1_10'], r[2]['max_u_1_10']))
@@ -361,6 +366,39 @@ def true_model_split(cp: Mapping, plants, workers: int) -> str:
             + (f" ({', '.join(still)})" if still else ''))
 
 
+def _switched_verdict(plant: Mapping, cp: Mapping, t_switch: float) -> bool:
+    """Does the plant meet every figure when the true plant becomes the controller's model at
+    t_switch [s], through the run-time parameter change (rlfj_sim.param_change.SwitchingLaw:
+    the run continued, the step faded over change_fade_s)?"""
+    from rlfj_sim.batch import Figures
+    from rlfj_sim.offline import lockstep, setup
+    from rlfj_sim.param_change import SwitchingLaw
+    change = dict({k: plant[k] for k in UNCERTAIN}, identify_link_length=False)
+    figures = []
+    for faults in ((), paper_failure(plant['joints'])):
+        run, _, steps = setup(plant, cp, faults)
+        figures.append(Figures((), plant['torque_limit_Nm']))
+        with np.errstate(all='ignore'):
+            lockstep(run, SwitchingLaw(cp, t_switch, change), steps, figures[-1])
+    return meets_figures(*(f.result() for f in figures))
+
+
+def switched_split(cp: Mapping, plants, good, t_switch: float, workers: int) -> str:
+    """Would a model measured during the run serve more plants? Every plant run again with
+    the true plant switched in as the model at t_switch (:func:`_switched_verdict`), an upper
+    bound for any identification of the model by then; ``good``: the names that meet every
+    figure without it."""
+    from rlfj_sim.pool import ordered_map
+    rows = ordered_map(partial(_switched_verdict, cp=cp, t_switch=t_switch),
+                       [p for _, p, _ in plants], workers)
+    now = {name for (name, _, _), ok in zip(plants, rows) if ok}
+    good = set(good)
+    return (f'with the true plant switched in as the controller\'s model at {t_switch:g} s (a '
+            f'run-time parameter change, faded over change_fade_s): {len(now)} of {len(plants)} '
+            f"meet every figure; gained {sorted(now - good) or 'none'}, lost "
+            f"{sorted(good - now) or 'none'}")
+
+
 def bound_split(cp: Mapping, plants, diverged_names, workers: int,
                 windup_gap: float | None = None) -> tuple[str, list]:
     """Which failing plants can the start-up figure be met on at all? startup_bound's verdict
@@ -453,6 +491,11 @@ def main(argv=None) -> int:
                     help="robust section: run the failing plants again with the true plant as "
                          "the controller's model, under the config's start-up plan and under one "
                          "made for the plant (about 10 s per plant)")
+    ap.add_argument('--true-model-at', type=float, default=None, metavar='T',
+                    help="robust section: run every plant again with the true plant switched in "
+                         "as the controller's model at T s (a run-time parameter change): what a "
+                         "model measured by then could serve at most (single runs, about 11 "
+                         "min)")
     ap.add_argument('--bound', action='store_true',
                     help='robust section: startup_bound\'s verdict on each failing plant '
                          '(can any input within the torque limit meet the start-up figure, '
@@ -474,7 +517,8 @@ def main(argv=None) -> int:
         if 'robust' in only:
             worst = section_robust(rep, rcfg, args.plants, args.seed, not args.no_corners,
                                    args.workers, true_model=args.true_model,
-                                   limit=not args.no_torque_limit, bound=args.bound)
+                                   limit=not args.no_torque_limit, bound=args.bound,
+                                   true_model_at=args.true_model_at)
         else:
             worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
     if 'two_link' in only:

@@ -31,32 +31,45 @@ from .plant import Plant
 _SPECS = {s.name: s for s in CONTROLLER_PARAMS}
 
 
+class SwitchingLaw:
+    """The law of ``cp`` until the first sample at or after ``t_change``, then the law of
+    ``cp`` updated by ``change`` (None: never), as the controller node changes it: the new law
+    continues the old one's run (``make_law(..., previous=)``; ``carry`` False: it does not)
+    and the step at the change fades out over the new parameters' ``change_fade_s``
+    (:class:`~rlfj_control.core.transfer.CommandFade`). ``step`` as a law's; ``law`` is the
+    law in use."""
+
+    def __init__(self, cp: Mapping, t_change: float, change: Mapping | None = None,
+                 carry: bool = True):
+        self.cp, self.t_change, self.change, self.carry = cp, t_change, change, carry
+        self.laws = [make_law(cp)]
+        self.fade = None
+
+    @property
+    def law(self):
+        return self.laws[-1]
+
+    def step(self, t, *states):
+        if self.change is not None and t >= self.t_change and len(self.laws) == 1:
+            new_p = {**self.cp, **self.change}
+            self.laws.append(make_law(new_p, previous=self.laws[0] if self.carry else None))
+            if new_p['change_fade_s'] > 0.0:
+                self.fade = CommandFade(self.laws[0], new_p['change_fade_s'],
+                                        self.law.command_limit)
+        out = self.law.step(t, *states)
+        if self.fade is not None and not self.fade.done:
+            out = self.fade.apply(t, states, out)
+            self.law.sent(out.u_m)
+        return out
+
+
 def run_with_change(pp: Mapping, cp: Mapping, t_change: float, change: Mapping | None = None,
                     carry: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, object]:
     """(t (N+1,), commands (N+1, 2) of joint 1, e_L (N+1,) of joint 1, the law at the end) of a
-    run of ``pp['duration_s']`` whose law is rebuilt at the first sample at or after
-    ``t_change`` with ``cp`` updated by ``change`` (None: never rebuilt), as the controller
-    node does it: the new law continues the old one's run (``make_law(..., previous=)``;
-    ``carry`` False: it does not) and the step at the change fades out over the new
-    parameters' ``change_fade_s`` (:class:`~rlfj_control.core.transfer.CommandFade`)."""
+    run of ``pp['duration_s']`` under :class:`SwitchingLaw` (``cp``, ``t_change``, ``change``,
+    ``carry``)."""
     plant = Plant.from_params(pp)
-    laws = [make_law(cp)]
-    fades = []
-
-    class Switching:
-        def step(self, t, *states):
-            if change is not None and t >= t_change and len(laws) == 1:
-                new_p = {**cp, **change}
-                laws.append(make_law(new_p, previous=laws[0] if carry else None))
-                if new_p['change_fade_s'] > 0.0:
-                    fades.append(CommandFade(laws[0], new_p['change_fade_s'],
-                                             laws[-1].command_limit))
-            out = laws[-1].step(t, *states)
-            if fades and not fades[0].done:
-                out = fades[0].apply(t, states, out)
-                laws[-1].sent(out.u_m)
-            return out
-
+    switching = SwitchingLaw(cp, t_change, change, carry)
     t, u, e = [], [], []
 
     def observe(k, plant, out):
@@ -64,8 +77,8 @@ def run_with_change(pp: Mapping, cp: Mapping, t_change: float, change: Mapping |
         u.append((out.u_m[0][0], out.u_m[1][0]))
         e.append(out.e_L[0])
 
-    lockstep(plant, Switching(), int(round(pp['duration_s'] / plant.dt)), observe)
-    return np.array(t), np.array(u), np.array(e), laws[-1]
+    lockstep(plant, switching, int(round(pp['duration_s'] / plant.dt)), observe)
+    return np.array(t), np.array(u), np.array(e), switching.law
 
 
 def parse_change(items: Sequence[str]) -> dict:

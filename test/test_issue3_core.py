@@ -355,6 +355,21 @@ def test_true_model_split_reruns_with_the_plant_as_the_model():
                          'either, 1 meet and 1 fail still (corner++++----)'), text
 
 
+def test_switched_split_names_what_a_model_switched_in_during_the_run_gains_and_loses():
+    """check_issue3 --true-model-at 1.5: with the true plant switched in as the model at
+    1.5 s (the run-time change, faded), the light-link corner+-+----+ that robust.yaml fails
+    (at the limit right after the failure) meets every figure, and corner++-+-++-, which meets
+    them without the switch, touches the limit at the switch."""
+    from rlfj_sim.check_issue3 import corner_plants, switched_split
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    corners = [c for c in corner_plants(pp, bnd.Box.from_params(cp))
+               if c[0] in ('corner+-+----+', 'corner++-+-++-')]
+    text = switched_split(cp, corners, ['corner++-+-++-'], 1.5, 2)
+    assert text.endswith("1 of 2 meet every figure; gained ['corner+-+----+'], lost "
+                         "['corner++-+-++-']"), text
+
+
 def test_check_without_torque_limit_runs_every_plant_unclipped(capsys):
     """check_issue3 --no-torque-limit: the robust section's plants run with neither the plant's
     limit nor the command clip (random#00 of seed 3 then tracks: the check passes)."""
