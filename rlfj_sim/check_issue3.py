@@ -376,10 +376,10 @@ def _switched_verdict(plant: Mapping, cp: Mapping, t_switch: float) -> bool:
     change = dict({k: plant[k] for k in UNCERTAIN}, identify_link_length=False)
     figures = []
     for faults in ((), paper_failure(plant['joints'])):
-        run, _, steps = setup(plant, cp, faults)
+        run, law, steps = setup(plant, cp, faults)
         figures.append(Figures((), plant['torque_limit_Nm']))
         with np.errstate(all='ignore'):
-            lockstep(run, SwitchingLaw(cp, t_switch, change), steps, figures[-1])
+            lockstep(run, SwitchingLaw(cp, t_switch, change, first=law), steps, figures[-1])
     return meets_figures(*(f.result() for f in figures))
 
 

@@ -36,13 +36,13 @@ class SwitchingLaw:
     ``cp`` updated by ``change`` (None: never), as the controller node changes it: the new law
     continues the old one's run (``make_law(..., previous=)``; ``carry`` False: it does not)
     and the step at the change fades out over the new parameters' ``change_fade_s``
-    (:class:`~rlfj_control.core.transfer.CommandFade`). ``step`` as a law's; ``law`` is the
-    law in use."""
+    (:class:`~rlfj_control.core.transfer.CommandFade`). ``first``: the law of ``cp`` if made
+    already (default: made here). ``step`` as a law's; ``law`` is the law in use."""
 
     def __init__(self, cp: Mapping, t_change: float, change: Mapping | None = None,
-                 carry: bool = True):
+                 carry: bool = True, first=None):
         self.cp, self.t_change, self.change, self.carry = cp, t_change, change, carry
-        self.laws = [make_law(cp)]
+        self.laws = [make_law(cp) if first is None else first]
         self.fade = None
 
     @property
