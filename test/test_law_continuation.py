@@ -61,6 +61,19 @@ def test_a_model_change_in_corrected_mode_moves_the_commands_by_little(change):
     assert np.max(np.abs(e[k:])) < 1.5 * np.max(np.abs(e0[k:]))
 
 
+def test_a_gear_ratio_change_in_corrected_mode_recomputes_the_previous_windup():
+    """The previous sample's windup z (3.5) depends on the gear ratio: carried over with the
+    old one, a gear ratio 2 % off sent u_m 48.6 N m away from the run without the change and
+    e_L to 1.5e-3 rad. With it recomputed, the commands move by the model change itself (the
+    plant's gear ratio stays 1: about 3 N m)."""
+    u0, e0, _ = _run('robust.yaml')
+    u, e, law = _run('robust.yaml', change={'gear_ratio_1': [1.02]})
+    k = int(round(T_CHANGE * 1000))
+    assert law.continues_run
+    assert np.max(np.abs(u[k:] - u0[k:])) < 5.0                  # N m; was 48.6 N m
+    assert np.max(np.abs(e[k:])) < 1.5 * np.max(np.abs(e0[k:]))
+
+
 def test_no_continuation_across_derivative_modes():
     tuned = node_params(CONFIG / 'tuned.yaml', 'controller')
     old = make_law(tuned)

@@ -580,9 +580,10 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         of starting a new one at the next sample: the same start-up reference q_d' (the blend
         keeps its start time t0 and initial errors, and a blend that has ended stays ended),
         the same integral int e_L dt and the same previous sample of the measured acceleration
-        (its model acceleration recomputed by this law's model: with the old model's, the
-        residual of the first sample after a model change was off, and a link mass 5 % off sent
-        robust.yaml's u_m1 to the 50 N m limit).
+        (its windup (3.5) and model acceleration recomputed by this law's gear ratios and
+        model: with the old ones, the residual of the first sample after a model change was
+        off, and a link mass 5 % or a gear ratio 2 % off sent robust.yaml's u_m1 to the 50 N m
+        limit).
         Only the gains, bounds and model change, so the commands move by what the new
         parameters change in the feedback at the present errors, not by a new start-up. A link
         length ``previous`` measured (identify_link_length) stays: this law is rebuilt on it
@@ -605,8 +606,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self._rebuild(previous.identified_length_m, self.length_plans)  # stays measured
         for name in self.RUNNING_STATE:
             setattr(self, name, getattr(previous, name))
-        if self.corrected and self._prev is not None:     # the previous sample's model
-            t1, dq1, _, q1, z1 = self._prev               # acceleration by this law's model
+        if self.corrected and self._prev is not None:     # the previous sample by this law
+            t1, dq1, _, q1, z1 = self._prev               # z = q_m - q / Gamma (3.5)
+            z1 = z1 + q1[..., None, :] * (previous.inv_gamma - self.inv_gamma)
             self._prev = (t1, dq1, self._acc(q1, dq1, z1, 0.0), q1, z1)
         if self.anti_windup is not None and previous.anti_windup is not None:
             self.anti_windup.take_state(previous.anti_windup)
