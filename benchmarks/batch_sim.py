@@ -53,6 +53,7 @@ def main(argv=None) -> int:
     scales = sample_plants(len(pp['joints']), args.plants, 1, Box.from_params(cp))
     faults = paper_failure(pp['joints']) if args.fault else []
     load0 = os.getloadavg()
+
     def cpu_s():            # this process and its finished workers [s]
         t = os.times()
         return t.user + t.system + t.children_user + t.children_system

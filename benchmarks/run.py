@@ -43,6 +43,7 @@ def wait_text() -> str:
     """How the plant and the controller wait in this run (RLFJ_WAIT)."""
     return os.environ.get(WAIT_ENV, DEFAULT_WAIT)
 
+
 TARGETS = {
     'realtime_latency_p99_ms': 1.0,
     'realtime_missed_percent': 0.1,
@@ -72,8 +73,8 @@ def figure(name: str, value, unit: str, conditions_: dict, target: str = '',
     shown = f"      ({cond}; load {conditions_.get('load', load_text())})" \
         if cond != _LAST_CONDITIONS[0] else ''
     _LAST_CONDITIONS[0] = cond
-    print(f'  {name:<44} {text:>10} {unit:<6}{ratio}{tgt}{verdict}' + (f'\n{shown}' if shown
-                                                                     else ''), flush=True)
+    tail = f'\n{shown}' if shown else ''
+    print(f'  {name:<44} {text:>10} {unit:<6}{ratio}{tgt}{verdict}{tail}', flush=True)
     return rec
 
 
@@ -308,8 +309,8 @@ def run_lockstep(workdir: Path, seconds: float) -> None:
                   f'{system_cap / 1000.0:.2f} x ({1e6 / system_cap:.0f} us a step; this run '
                   f"{1e3 * r['wall_s'] / r['sim_s']:.0f} us)")
         if system_cap and work:
-            print(f"      with the law ({work[0]:.0f} us) and the plant's RK4 step ({work[1]:.0f} us) "
-                  f'of section [2] on top, at most '
+            print(f"      with the law ({work[0]:.0f} us) and the plant's RK4 step "
+                  f'({work[1]:.0f} us) of section [2] on top, at most '
                   f"{extra['system_messages_and_work_cap_rtf']:.2f} x")
 
 

@@ -319,7 +319,7 @@ def _simulate_split(pp, cp, rows, scales, faults, on_sample, workers) -> dict[st
     with ctx.Pool(len(chunks), initializer=default_signals,
                   initargs=(_worker_init, progress)) as pool:
         jobs = [pool.apply_async(_worker_run, (i, pp, cp, *((chunk, scales) if axis == 0
-                                                           else (rows, chunk)), list(faults)))
+                                                            else (rows, chunk)), list(faults)))
                 for i, chunk in enumerate(chunks)]
         while not all(j.ready() for j in jobs):
             time.sleep(0.2)

@@ -56,8 +56,9 @@ from rlfj_sim.offline import Trace, paper_failure, simulate
 ROOT = Path(__file__).resolve().parents[1]
 ROBUST_CONFIG = ROOT / 'config' / 'robust.yaml'   # the second config (section robust)
 RANDOM_PLANTS, SEED = 20, 3  # the acceptance's plants drawn in the box, and their seed
-DIVERGED = 1.0      # |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the
-                    # +/-50 N m limit keeps a run that lost tracking finite)
+# |e_L| [rad] after t = 1 s beyond which a run counts as diverged (the +/-50 N m limit keeps
+# a run that lost tracking finite)
+DIVERGED = 1.0
 
 
 # --- figures of one run -------------------------------------------------------------------------
@@ -93,8 +94,8 @@ def run_figures(trace: Trace, limit, model) -> dict[str, float]:
         'max_e_4_10': float(np.max(e[_win(t, 4.0, 10.0)])) if finite else math.inf,
         'max_e': float(np.max(e)) if finite else math.inf,
         'rms_um1_4_10': rms(app[:, 0], _win(t, 4.0, 10.0)),
-        'rms_tau_ratio_1_3': rms(tau1, _win(t, 1.0, 3.0)) / max(rms(tau2, _win(t, 1.0, 3.0)),
-                                                                 1e-300),
+        'rms_tau_ratio_1_3': (rms(tau1, _win(t, 1.0, 3.0))
+                              / max(rms(tau2, _win(t, 1.0, 3.0)), 1e-300)),
         'tv_um1_per_s': tv[0],
         'tv_um2_per_s': tv[1],
         'max_u_1_10': float(np.max(np.abs(cmd[w]))) if finite else math.inf,
@@ -248,11 +249,12 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
         print(f'  {switched_split(cp, plants, good, true_model_at, workers)}')
     rep.check('robust: runs diverged (count)', len(div), not div, '0')
     if not limit:           # bounded errors need not mean torques an actuator can give
-        big = max(results, key=lambda r: max(r[1]['max_u_1_10'], r[2]['max_u_1_10']))
-        beyond = sum(max(r[1]['max_u_1_10'], r[2]['max_u_1_10']) > rating for r in results)
+        def largest(r):
+            return max(r[1]['max_u_1_10'], r[2]['max_u_1_10'])
+        big = max(results, key=largest)
+        beyond = sum(largest(r) > rating for r in results)
         print(f'  commands beyond the {rating:g} N m rating over [1, 10] s: {beyond} of '
-              f'{len(results)} plants; the largest {max(big[1]["max_u_1_10"], big[2]["max_u_1_10"]):.4g}'
-              f' N m ({big[0]})')
+              f'{len(results)} plants; the largest {largest(big):.4g} N m ({big[0]})')
     if div and limit:
         print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
     if bound and len(good) < len(results):

@@ -221,10 +221,10 @@ def _assemble(pp, cp, tol, t_on, t_end, dt, gravity, windup_gap=None, start=None
     part (inputs u1, u2 and gravity g held over each interval of dt), the state of ``start``
     (default :func:`initial_start`) at its t0, u_i = 0 for its failed actuators, |u_i|
     <= P, |e_L| <= tol at the samples from t_on, |z_1 - z_2| <= windup_gap (None: free), and
-    gravity by ``gravity``: ('range', lo, hi) with (N,) arrays or scalars: g_k between the chord and 9
-    tangents of m g L sin over [lo_k, hi_k] (inside [0, pi]: sin concave) at the interval's mid
-    position; ('around', a): m g L sin linearised about the mid positions a (N,), |q_mid - a|
-    <= 0.1 rad; ('any',): |g| <= m g L, which holds for any q."""
+    gravity by ``gravity``: ('range', lo, hi) with (N,) arrays or scalars: g_k between the chord
+    and 9 tangents of m g L sin over [lo_k, hi_k] (inside [0, pi]: sin concave) at the
+    interval's mid position; ('around', a): m g L sin linearised about the mid positions a
+    (N,), |q_mid - a| <= 0.1 rad; ('any',): |g| <= m g L, which holds for any q."""
     from scipy.linalg import expm
     require_sin_link(pp, 'startup_bound')
     start = start or initial_start(pp)

@@ -81,7 +81,8 @@ def verdict_counts(plants: Sequence, verdicts: Sequence) -> tuple[str, list, flo
 
 def counted_verdicts(verdict: Callable, plants: Sequence, workers: int = 1
                      ) -> tuple[str, list, float]:
-    """:func:`verdict_counts` of ``verdict`` on every plant of ``plants`` (:func:`plant_verdicts`)."""
+    """:func:`verdict_counts` of ``verdict`` on every plant of ``plants``
+    (:func:`plant_verdicts`)."""
     return verdict_counts(plants, list(plant_verdicts(verdict, plants, workers)))
 
 

@@ -23,8 +23,8 @@ def child_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     """The environment for a node process: this run's ROS settings, the repository's sources
     first on PYTHONPATH (so a child imports the code under test, not an older installed copy)."""
     env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join([str(ROOT)] + [p for p in env.get('PYTHONPATH', '')
-                                                        .split(os.pathsep) if p])
+    paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+    env['PYTHONPATH'] = os.pathsep.join([str(ROOT)] + paths)
     env['PYTHONUNBUFFERED'] = '1'
     env.update(extra or {})
     return env
@@ -204,7 +204,6 @@ def check_step_values(data, n: int) -> None:
     np.testing.assert_array_equal(cs.u_m2, mc.u_m2)
     np.testing.assert_array_equal(cs.x_norm, 0.5 * i)
     np.testing.assert_allclose(data.clock, i * 1e-3, rtol=0, atol=1e-12)
-
 
 
 def diagnostics_of(msg) -> dict[str, tuple[int, str, dict[str, str]]]:

@@ -63,7 +63,7 @@ def write_bag(path, t, e_L, tau, u, joints=('joint1',), fault=2.0, topics=tuple(
 
         def put(topic, msg, k):
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000,
-                                                                   1_000_000_000)
+                                                                    1_000_000_000)
             if topic in topics:
                 bag.write(topic, serialize_message(msg), 1_700_000_000_000_000_000 + k * 10**6)
 

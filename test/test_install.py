@@ -13,8 +13,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from conftest import ROOT
 
 EXECUTABLES = ('controller', 'plant', 'fault_injector', 'recorder', 'bringup', 'simulate')

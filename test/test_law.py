@@ -92,7 +92,7 @@ def box_plants(nominal_params, count):
 def test_bounding_functions_bound_w_for_plants_in_the_box(cparams):
     """(3.18): rho_L >= ||w_L|| (3.4) and rho_pi_i >= ||w_pi_i|| (3.14, u_eta_dot = 0)."""
     law = RobustLaw.from_params(cparams)
-    b, alpha = law.bounds, cparams['alpha_per_s']
+    alpha = cparams['alpha_per_s']
     for true in box_plants(cparams, 50):
         q, dq, qm1, dqm1, qm2, dqm2 = random_state(3.0)
         t = RNG.uniform(0, 10)

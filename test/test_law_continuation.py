@@ -1,7 +1,8 @@
 """A run-time parameter change continues the run of ModelDerivativeLaw (continue_from): the
 start-up reference, the integral of e_L and the measured acceleration carry over, so the loop
-is not re-started; and the step the new gains make fades out (core/transfer.py). Offline closed loop at the nominal plant, the change at t = 2 s (past the
-start-up), as the controller node applies it between two samples."""
+is not re-started; and the step the new gains make fades out (core/transfer.py). Offline
+closed loop at the nominal plant, the change at t = 2 s (past the start-up), as the
+controller node applies it between two samples."""
 import numpy as np
 import pytest
 
@@ -89,7 +90,8 @@ def test_the_command_line_prints_the_figures_and_refuses_a_bad_change(capsys):
     assert main(['--params-file', str(CONFIG / 'robust.yaml'), '--at', '1.5', '--for', '0.2',
                  '--set', 'k_L=3.3']) == 0
     out = capsys.readouterr().out
-    assert "{'k_L': 3.3} at t = 1.5 s, the run continued" in out and 'bitwise the same run: False' in out
+    assert "{'k_L': 3.3} at t = 1.5 s, the run continued" in out
+    assert 'bitwise the same run: False' in out
     with pytest.raises(ParameterError, match="'k_L'"):
         parse_change(['k_L=-1'])
     assert main(['--params-file', str(CONFIG / 'robust.yaml'), '--set', 'no_such=1']) == 2

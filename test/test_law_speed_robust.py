@@ -149,7 +149,7 @@ def test_one_joint_floats_equal_the_array_arithmetic(tmp_path, smooth):
                    (one.q_d, one.dq_d, one.e_L, one.de_L, one.r_L, one.u_L, *one.eta,
                     *one.u_eta, *one.Pi, *one.u_m))
         assert all(type(v) is float for v in (one.rho_L, *one.rho_eta, *one.rho_pi,
-                                               one.gamma_2, one.x_norm))
+                                              one.gamma_2, one.x_norm))
 
 
 @pytest.mark.parametrize('bad', [np.inf, -np.inf, np.nan])

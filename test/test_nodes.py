@@ -158,7 +158,7 @@ def test_controller_parameter_change_continues_the_run_and_fades_the_step(tuned_
         node.on_links(links(ns, q=q, dq=dq))
         node.on_motors(motors(ns, qm=(q + 0.01 * k, q + 0.012 * k), dqm=(dq + 0.1, dq + 0.12)))
         return ns / 1e9, tuple(np.array([x]) for x in (q, dq, q + 0.01 * k, dq + 0.1,
-                                                        q + 0.012 * k, dq + 0.12))
+                                                       q + 0.012 * k, dq + 0.12))
 
     for k in (0, 1):
         t, x = sample(k)

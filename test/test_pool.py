@@ -32,6 +32,7 @@ except SystemExit as exc:
     print('raised:', exc)
 """
 
+
 def test_results_come_in_order_over_two_processes_as_in_one():
     items = list(range(-20, 20))
     assert list(ordered_map(operator.neg, items, 2)) == [-x for x in items]

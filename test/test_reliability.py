@@ -332,7 +332,7 @@ def test_run_time_parameter_change_over_dds_takes_effect_between_two_steps(
 # --- 3. the fault service ------------------------------------------------------------------------
 
 def test_fault_service_double_failure_both_actuators_and_restore(tmp_path, ros_node,
-                                                                  node_process):
+                                                                 node_process):
     from diagnostic_msgs.msg import DiagnosticArray
     from rlfj_msgs.msg import FaultEvent, MotorCommand
     from rlfj_msgs.srv import ActuatorFault
@@ -530,8 +530,8 @@ def test_reindex_reads_up_to_the_last_complete_chunk(tmp_path):
     ('RLFJ_EXECUTOR', 'fast', "executor 'fast': expected one of single, events"),
     ('RLFJ_WAIT', 'spin', "wait 'spin': expected one of poll, block"),
 ])
-def test_unknown_executor_or_wait_in_the_environment_is_one_line_not_a_traceback(variable, value,
-                                                                                  line):
+def test_unknown_executor_or_wait_in_the_environment_is_one_line_not_a_traceback(
+        variable, value, line):
     from helpers import child_env
     proc = subprocess.run([sys.executable, '-m', CONTROLLER, '--ros-args', '--params-file',
                            str(CONFIG / 'tuned.yaml')], cwd=ROOT,

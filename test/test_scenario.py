@@ -187,8 +187,8 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     assert pp['link_length_m'] == [1.4] and law.identified_length_m == pytest.approx(1.4, 1e-4)
     assert log.count(law.length_note) == 1, log[-5000:]
     diagnostics = last_diagnostics(folder / 'bag', 'controller')
-    assert float(diagnostics['measured_link_length_m']) == pytest.approx(law.measured_length_m,
-                                                                        1e-4)
+    assert float(diagnostics['measured_link_length_m']) == pytest.approx(
+        law.measured_length_m, 1e-4)
     trace = simulate(pp, cp, [parse_fault('joint1:2@3.0', pp['joints'])])
     assert np.max(np.abs(bag.joint_states.position - trace.q())) <= 1e-9
     assert log.count('actuator 2 of joint1 does not deliver its command') == 1, log[-5000:]

@@ -5,9 +5,10 @@ the plant, the recorder and the fault injector in the first ("the robot") and th
 the second ("the control PC"), with Fast DDS on UDPv4 only (no shared-memory transport, which
 would bypass the network between processes of one machine) and multicast discovery on the
 subnet (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET), as README's "Nodes on separate machines" tells
-users. The paper's scenario (config/tuned.yaml, lockstep, actuator 2 failed at t = 3 s through /fail_actuator) must pass as
-on one host: every sample answered, the same trace as the offline run, the same tracking, and
-the traffic on the veth pair. Skips, saying why, where it may not create network namespaces.
+users. The paper's scenario (config/tuned.yaml, lockstep, actuator 2 failed at t = 3 s
+through /fail_actuator) must pass as on one host: every sample answered, the same trace as the
+offline run, the same tracking, and the traffic on the veth pair. Skips, saying why, where it
+may not create network namespaces.
 """
 from __future__ import annotations
 

@@ -62,8 +62,9 @@ class Run:
 
     def joint_names(self, n: int) -> list[str]:
         """Column names: ``joints`` if given, else joint1..n."""
-        return list(self.joints) if len(self.joints) == n else [f'joint{j + 1}'
-                                                                 for j in range(n)]
+        if len(self.joints) == n:
+            return list(self.joints)
+        return [f'joint{j + 1}' for j in range(n)]
 
 
 def _finite_or_none(values: np.ndarray) -> list:

@@ -51,7 +51,8 @@ class GuaranteeReport:
     e_L_inside_339: float
     e_L_first_exit_s: float
     e_L_max_ratio_339: float
-    assumption: dict = field(default_factory=dict)   # name -> {'all', 'before_fault', 'after_fault'}
+    # name -> {'all', 'before_fault', 'after_fault'}
+    assumption: dict = field(default_factory=dict)
     plant_in_box: str = ''
     notes: list = field(default_factory=list)
     series: dict = field(default_factory=dict)       # t, ||x||, envelopes, ||e_L||, its bound

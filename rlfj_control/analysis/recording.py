@@ -137,4 +137,3 @@ def torque_limit(params: Params | None, given: Any = None) -> np.ndarray | None:
     if params is not None and params.plant is not None:
         return np.asarray(params.plant['torque_limit_Nm'], dtype=float)
     return None
-

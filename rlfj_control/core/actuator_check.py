@@ -66,8 +66,9 @@ class ActuatorCheck:
                for k in ('J', 'B', 'gamma', 'K_bar')]                             # each (2, n)
         # kernel.actuator_rule's coef (8, 2, n): J_hat, B_hat, Gamma, K_bar_hat, 1 / Gamma, and
         # the weights u_k + MARGIN_REL of |A|, |Bt|, |C|
+        weights = (rel + MARGIN_REL)[..., None] * np.ones_like(per[0])
         self._coef = np.ascontiguousarray(np.concatenate(
-            [np.stack(per), 1.0 / per[2][None], (rel + MARGIN_REL)[..., None] * np.ones_like(per[0])]))
+            [np.stack(per), 1.0 / per[2][None], weights]))
         self._spread0 = float(T_m_bound) + MARGIN_NM
         self.hold_s = float(hold_s)
         self._prev = None       # (t, X (6, B, n), sent (2, B, n)) of the last sample

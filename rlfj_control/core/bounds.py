@@ -160,7 +160,8 @@ class ModelBounds:
 
 def model_bounds(nominal: RLFJModel, box: Box, T_L_bound: float,
                  T_m_bound: float) -> ModelBounds:
-    """Bounds over the box (link mass and length, J_i, B_i, K_i, each nominal * [1 - u_k, 1 + u_k])."""
+    """Bounds over the box (link mass and length, J_i, B_i, K_i, each nominal *
+    [1 - u_k, 1 + u_k])."""
     links = nominal.links
     acts = (nominal.act1, nominal.act2)
     m_L, m_U = inertia_extremes(links, box)

@@ -123,8 +123,8 @@ def envelope_e(c: Constants, t: np.ndarray, e0: float, x0: float, eps: float) ->
     first = n * np.exp(-al * t) * e0 + n * math.sqrt(a) / al * (1.0 - np.exp(-al * t))
     if abs(2.0 * al - l3) < 1e-12 * max(al, l3):
         return first + n * math.sqrt(b) * t * np.exp(-al * t)
-    return first + 2.0 * n * math.sqrt(b) / (2.0 * al - l3) * (np.exp(-0.5 * l3 * t)
-                                                             - np.exp(-al * t))
+    decay = np.exp(-0.5 * l3 * t) - np.exp(-al * t)
+    return first + 2.0 * n * math.sqrt(b) / (2.0 * al - l3) * decay
 
 
 def e_L_ultimate(c: Constants, eps: float) -> float:

@@ -376,6 +376,7 @@ class RobustLaw(_CommandLimit, _GainRows):
 # derivative_mode 'model': the design as the analysis intends
 # =============================================================================================
 
+
 def _pair(x_1, x_2) -> np.ndarray:
     """(x_1, x_2) of shape (..., n) as one array (..., 2, n): np.stack(axis=-2), faster."""
     x_1 = np.asarray(x_1, float)

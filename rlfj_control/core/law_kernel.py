@@ -36,9 +36,9 @@ of one (``soft_limit``, ``cutoff``) compiles it anew.
 
 The paper's law (:func:`paper_step`): its numpy form took 95-107 us a sample for n = 7 (26
 norms, each a BLAS dot); compiled, about 21 us. Its helpers are not inlined: inlining them
-took its compile time from 8 to 27 s for no measurable gain. Its sums of squares are numpy's pairwise sums,
-not BLAS's ddot: for n > 1 one run's numbers moved in the last bit (1e-15 relative); batches of
-one joint (the tuner's) are bitwise as before.
+took its compile time from 8 to 27 s for no measurable gain. Its sums of squares are numpy's
+pairwise sums, not BLAS's ddot: for n > 1 one run's numbers moved in the last bit (1e-15
+relative); batches of one joint (the tuner's) are bitwise as before.
 
 Layout: a batch of B runs (flattened batch axes; one run is B = 1) of n joints; per-actuator
 arrays (2, n); the gains per run. The link model is (kind, convention, params):
@@ -423,7 +423,8 @@ def reference(times, traj, blend, t0, T, start, plan, snap, knots):
 #   gains  (11,) of this run: alpha, k_L gamma_2, eps_L, k_eta_i gamma_2, k_pi_i gamma_2,
 #          eps_eta_i, eps_pi_i
 #   start  (4, n), x_I (n), residual (n) of this run
-SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D, SIGY, LIM = range(20)
+(SIGMA, ROOT, KTL, TLB, TMB, RELK, ML, S0, S1, S2, WL2, WRL, T0, TS, TK, KI, H, D, SIGY,
+ LIM) = range(20)
 N_CONSTS = LIM + 2              # c[LIM], c[LIM + 1]: command limits of actuators 1, 2 [N m]
 # rows of step()'s output, per run: actuator pairs at U_M, ETA, U_ETA, PI, then one row each
 U_M, ETA, U_ETA, PI, R_L, U_L, Q_D, DQ_D, E_L, DE_L = 0, 2, 4, 6, 8, 9, 10, 11, 12, 13
@@ -584,7 +585,7 @@ def step(t, X, flags, c, lp, traj, two_inv_KT, delta, snap, knots, act, ju, gain
     B, n = q.shape
     h, d, sigma = c[H], c[D], c[SIGMA]
     inv_g, Kbar, J, Bm, gK, JoG, dJ, dB, gdK, dJoG = (act[0], act[1], act[2], act[3], act[4],
-                                                     act[5], act[7], act[8], act[9], act[10])
+                                                      act[5], act[7], act[8], act[9], act[10])
     m = 3 + 2 * n if jac else 3
     wl, we, ws = np.empty((N_WL, n)), np.empty((N_WE, n)), np.empty((N_WS, n))
     uL_all, ueta_all = np.empty((m, n)), np.empty((m, 2, n))
@@ -734,7 +735,8 @@ def paper_step(t, X, conv, smooth, c, traj, act, g_U, gains, out, out_rho):
         for j in range(n):
             wt = traj[1, j] * t
             s = math.sin(wt)
-            q_d, dq_d, ddq_d = traj[0, j] * s + traj[2, j], traj[3, j] * math.cos(wt), traj[4, j] * s
+            q_d = traj[0, j] * s + traj[2, j]
+            dq_d, ddq_d = traj[3, j] * math.cos(wt), traj[4, j] * s
             o[Q_D, j], o[DQ_D, j] = q_d, dq_d
             e, de = q_d - q[j], dq_d - dq[j]                                    # (3.1)
             o[E_L, j], o[DE_L, j] = e, de

@@ -53,7 +53,8 @@ def fall_length(f_q: float, ddq: float, gravity: float, windup_torque: float,
     ``windup_torque`` |K_bar_hat_T z| and ``gravity_torque`` m_hat g L_hat |f(q)| of the nominal
     model [N m], for the zero-windup rule."""
     if abs(f_q) < MIN_GRAVITY_FACTOR:
-        return None, f'|gravity factor| {abs(f_q):.3g} < {MIN_GRAVITY_FACTOR:g} (no fall to measure)'
+        return None, (f'|gravity factor| {abs(f_q):.3g} < {MIN_GRAVITY_FACTOR:g} '
+                      '(no fall to measure)')
     if windup_torque > WINDUP_FRACTION * gravity_torque:
         return None, (f'windup torque {windup_torque:.3g} N m > {WINDUP_FRACTION:g} of the '
                       f'gravity torque {gravity_torque:.3g} N m (not a fall from zero windup)')

@@ -103,7 +103,8 @@ def run_metrics(t: np.ndarray, e_L: np.ndarray, t_tau: np.ndarray, tau: np.ndarr
     """
     tf = math.inf if fault_time is None else float(fault_time)
     e_abs = np.max(np.abs(e_L.reshape(len(e_L), -1)), axis=1)
-    start, before, after = window(t, 0.0, settle_s), window(t, settle_s, tf), window(t, tf, math.inf)
+    start, before = window(t, 0.0, settle_s), window(t, settle_s, tf)
+    after = window(t, tf, math.inf)
     pre_max = max_abs(e_abs, before)
     out = {
         'fault_time_s': math.nan if fault_time is None else tf,

@@ -313,11 +313,14 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
     ParamSpec('law', 'string', 'robust', '-',
               "Control law: 'robust', the paper's (3.15)-(3.17); 'pd_gravity', the baseline: "
               "nominal gravity compensation plus PD on the motor angle referred to the link "
-              "towards q_d + K_bar_T^-1 G(q_d), split equally between the actuators.", choices=('robust', 'pd_gravity')),
+              "towards q_d + K_bar_T^-1 G(q_d), split equally between the actuators.",
+              choices=('robust', 'pd_gravity')),
     ParamSpec('pd_kp', 'double_array', [400.0], 'N m/rad',
-              "Baseline 'pd_gravity': proportional gain on the motor-angle error.", minimum=0.0, length='joints'),
+              "Baseline 'pd_gravity': proportional gain on the motor-angle error.", minimum=0.0,
+              length='joints'),
     ParamSpec('pd_kd', 'double_array', [40.0], 'N m s/rad',
-              "Baseline 'pd_gravity': derivative gain on the motor-velocity error.", minimum=0.0, length='joints'),
+              "Baseline 'pd_gravity': derivative gain on the motor-velocity error.", minimum=0.0,
+              length='joints'),
     ParamSpec('derivative_mode', 'string', 'zero', '-',
               "How u_L_dot and u_eta_dot enter (3.10), (3.14): 'zero' is the paper's "
               "simulation shortcut (Section V); 'model' computes them from the measured states "

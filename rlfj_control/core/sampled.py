@@ -149,7 +149,7 @@ def sampled_data_warnings(p: Mapping, rates: Mapping | None = None) -> list[str]
     dt = 1.0 / p['rate_hz']
     rates = dict(level_rates(p) if rates is None else rates)
     c = rates.pop('_')
-    g2, kTL = c['gamma_2'], c['kbar_TL']
+    g2 = c['gamma_2']
     warnings = []
     for level, r in rates.items():
         for where, lam, scale in (('nominal model', r['nominal'], LIMIT),

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rlfj_control.core.params import ParameterError, ParamSpec, check_value, validate
+from rlfj_control.core.params import ParameterError, ParamSpec, validate
 
 # Per-step data (states, commands, controller state, /clock): reliable, so a lockstep loop and
 # the recorder lose nothing. The depth is the writer's history too: a reliable KEEP_LAST writer

@@ -32,7 +32,8 @@ def parse_schedule_entry(text: str, joints) -> tuple[bool, str, int, float]:
         raise ParameterError(f"parameter 'schedule': entry {text!r} is not "
                              "'fail|restore JOINT ACTUATOR AT_S'") from None
     if verb not in ('fail', 'restore'):
-        raise ParameterError(f"parameter 'schedule': entry {text!r} must start with fail or restore")
+        raise ParameterError(f"parameter 'schedule': entry {text!r} must start with fail or "
+                             'restore')
     problem = request_problem(joint, actuator, joints)
     if problem:
         raise ParameterError(f"parameter 'schedule': entry {text!r}: {problem}")

@@ -34,8 +34,9 @@ from rlfj_control.core.params import RECORDER_PARAMS, ParameterError
 from rlfj_control.nodes.common import (DIAGNOSTICS, DIAGNOSTICS_QOS, EVENT_QOS, STREAM_QOS,
                                        declare_parameters, spin_node)
 
-TYPE_LOOKUP_S = 10.0     # how long to wait for an unknown topic to appear in the graph (3 s
-                         # missed a publisher that existed already, once in a CI run)
+# how long to wait for an unknown topic to appear in the graph (3 s missed a publisher that
+# existed already, once in a CI run)
+TYPE_LOOKUP_S = 10.0
 FLUSH_PERIOD_S = 0.5     # MCAP chunk flush period
 MATCH_REPORT_S = 0.1     # how often the matched publishers are checked
 POLL_PERIOD_S = 0.01     # how often the subscriptions are read (every message queued is taken)

@@ -228,9 +228,9 @@ def summary(prob: Problem, snap, limit: float, late_limit: float) -> str:
     U, _ = prob.torques(snap)
     peak = np.abs(U).max(axis=(1, 2))
     late = np.abs(U[:, :, prob.t >= LATE_S]).max(axis=(1, 2))
-    return (f'{len(peak)} design plants: peak torque <= {limit:g} N m on {int(np.sum(peak <= limit))}'
-            f', <= 50 N m on {int(np.sum(peak <= 50.0))}; after {LATE_S:g} s <= {late_limit:g} '
-            f'N m on {int(np.sum(late <= late_limit))}')
+    return (f'{len(peak)} design plants: peak torque <= {limit:g} N m on '
+            f'{int(np.sum(peak <= limit))}, <= 50 N m on {int(np.sum(peak <= 50.0))}; '
+            f'after {LATE_S:g} s <= {late_limit:g} N m on {int(np.sum(late <= late_limit))}')
 
 
 def compare(pp: dict, cp: dict, knots: int, psi_s: float) -> None:
@@ -387,7 +387,8 @@ def main(argv=None) -> int:
                    args.knots)
     start = design(prob, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad,
                    iterations=0)                     # the least-norm plan at rest
-    print(f'start (least-norm plan at rest): {summary(prob, start, args.limit_Nm, args.late_limit_Nm)}')
+    print('start (least-norm plan at rest): '
+          f'{summary(prob, start, args.limit_Nm, args.late_limit_Nm)}')
     snap = design(prob, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
     print(f'designed: {summary(prob, snap, args.limit_Nm, args.late_limit_Nm)} '
           f'({time.perf_counter() - t0:.0f} s)')

@@ -67,8 +67,8 @@ class Scores:
     score: np.ndarray
 
     def row(self, c: int) -> dict[str, float]:
-        return {k: float(getattr(self, k)[c]) for k in ('score', 'e_both', 'e_fail', 'tv',
-                                                         'n_limit')}
+        return {k: float(getattr(self, k)[c])
+                for k in ('score', 'e_both', 'e_fail', 'tv', 'n_limit')}
 
 
 def score_figures(both: Mapping, fail: Mapping) -> Scores:
@@ -320,7 +320,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.quick:
         args.candidates, args.rounds, args.plants = (QUICK['candidates'], QUICK['rounds'],
-                                                      QUICK['plants'])
+                                                     QUICK['plants'])
     out = args.out or Path(time.strftime('tune_%Y%m%dT%H%M%SZ', time.gmtime()))
     try:
         pp = node_params(args.params_file, 'plant')
