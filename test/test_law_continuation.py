@@ -106,22 +106,58 @@ def test_fade_weight_falls_smoothly_from_one_to_zero():
     assert abs(slope[0]) < 1e-5 and abs(slope[-1]) < 1e-5 and np.max(np.abs(slope)) < 1.9
 
 
+def _unclipped_tuned() -> dict:
+    """tuned.yaml's controller without its command limit: at the made-up states of the fade
+    tests the commands are far beyond 50 N m, and clipped they would all be equal."""
+    return dict(node_params(CONFIG / 'tuned.yaml', 'controller'), command_limit_Nm=[0.0, 0.0])
+
+
 def test_command_fade_starts_at_the_old_command_and_ends_at_the_new_one():
-    tuned = node_params(CONFIG / 'tuned.yaml', 'controller')
+    tuned = _unclipped_tuned()
     states = tuple(np.array([x]) for x in (1.6, 0.9, 1.65, 0.95, 1.66, 0.97))
     old = make_law(tuned)
     old.step(0.0, *states)
     new = make_law(dict(tuned, alpha_per_s=22.0), previous=old)
-    fade = CommandFade(old, 0.1, np.array([50.0, 50.0]))
+    fade = CommandFade(old, 0.1)
     u_old = make_law(tuned, previous=old).step(0.001, *states).u_m     # the old gains, same run
     at_change = fade.apply(0.001, states, new.step(0.001, *states)).u_m
     for i in (0, 1):
-        assert at_change[i][0] == pytest.approx(u_old[i][0], abs=1e-12)
+        assert at_change[i][0] == pytest.approx(u_old[i][0], rel=1e-12)
+    assert abs(u_old[0][0] - new.step(0.001, *states).u_m[0][0]) > 100.0     # N m: a step
     later = new.step(0.101, *states).u_m
     assert fade.apply(0.101, states, new.step(0.101, *states)).u_m[0][0] == later[0][0]
     assert fade.done
     with pytest.raises(ValueError, match='> 0'):
         CommandFade(old, 0.0)
+
+
+def test_fades_of_changes_closer_than_the_fade_time_superpose():
+    """Three laws (alpha 25, 22, 20), changes at 1 ms and 51 ms, fades of 0.1 s: at the second
+    change the command is the one the first fade gave (continuous); the first step then goes
+    on fading on its own clock (gone at 101 ms), the second on its own (gone at 151 ms)."""
+    tuned = _unclipped_tuned()
+    states = tuple(np.array([x]) for x in (1.6, 0.9, 1.65, 0.95, 1.66, 0.97))
+    old = make_law(tuned)
+    old.step(0.0, *states)
+    mid = make_law(dict(tuned, alpha_per_s=22.0), previous=old)
+    first = CommandFade(old, 0.1)
+    u_old = make_law(tuned, previous=old).step(0.001, *states).u_m[0][0]
+    assert first.apply(0.001, states, mid.step(0.001, *states)).u_m[0][0] == pytest.approx(
+        u_old, rel=1e-12)
+    before = first.apply(0.051, states, mid.step(0.051, *states)).u_m[0][0]
+    new = make_law(dict(tuned, alpha_per_s=20.0), previous=mid)
+    second = CommandFade(mid, 0.1, old_fade=first)
+    assert second.apply(0.051, states, new.step(0.051, *states)).u_m[0][0] == pytest.approx(
+        before, rel=1e-12)
+    u_mid, u_new = (law.step(0.051, *states).u_m[0][0] for law in (mid, new))
+    d_2 = u_mid - u_new           # the second change's step, at its change
+    at_101 = second.apply(0.101, states, new.step(0.101, *states)).u_m[0][0]
+    assert at_101 == pytest.approx(new.step(0.101, *states).u_m[0][0] + fade_weight(0.5) * d_2,
+                                   rel=1e-12)
+    assert not second.done
+    assert second.apply(0.151, states, new.step(0.151, *states)).u_m[0][0] == (
+        new.step(0.151, *states).u_m[0][0])
+    assert second.done
 
 
 def test_a_gain_step_is_faded_out():
