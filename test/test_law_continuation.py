@@ -9,7 +9,7 @@ import pytest
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import ModelDerivativeLaw, make_law
 from rlfj_control.core.params import ParameterError
-from rlfj_control.core.transfer import CommandFade, fade_weight
+from rlfj_control.core.transfer import CommandFade, ModelRamp, fade_weight, parameter_steps
 from rlfj_sim.param_change import main, parse_change, run_with_change
 
 from conftest import CONFIG
@@ -158,6 +158,65 @@ def test_fades_of_changes_closer_than_the_fade_time_superpose():
     assert second.apply(0.151, states, new.step(0.151, *states)).u_m[0][0] == (
         new.step(0.151, *states).u_m[0][0])
     assert second.done
+
+
+@pytest.mark.parametrize('change', [{'K1_Nm_per_rad': [10.2]}, {'link_mass_kg': [1.02]}])
+def test_a_model_change_sent_every_sample_keeps_tracking(change):
+    """tuned.yaml, the change in 300 steps, one a sample (a slider; the node's own model ramp
+    off): each step's fade runs on its own clock. When every change restarted the running
+    fades, the past steps never faded and the loop went to the torque limit (K1: 53.8 N m away
+    from the run without the change, |e_L| 1.94 rad with param_change --steps 1000 --over 1)."""
+    pp = dict(node_params(CONFIG / 'tuned.yaml', 'plant'), duration_s=2.5)
+    cp = {**node_params(CONFIG / 'tuned.yaml', 'controller'), 'model_change_ramp_s': 0.0}
+    _, u0, e0, _ = run_with_change(pp, cp, T_CHANGE)
+    _, u, e, law = run_with_change(pp, cp, T_CHANGE, change, steps=300, over_s=0.299)
+    k = int(round(T_CHANGE * 1000))
+    assert law.continues_run
+    assert np.max(np.abs(u[k:] - u0[k:])) < 5.0     # N m; 0.66 (K1), 2.4 (mass); was 52.8
+    assert np.max(np.abs(e[k:])) < 4 * np.max(np.abs(e0[k:]))   # 1.0 x, 2.3 x; was 93 x, 62 x
+
+
+def test_parameter_steps_steps_numeric_parameters_only():
+    cp = node_params(CONFIG / 'tuned.yaml', 'controller')
+    steps = parameter_steps(cp, {'K1_Nm_per_rad': [10.2], 'alpha_per_s': 22.0}, 4)
+    assert [s['alpha_per_s'] for s in steps] == pytest.approx([24.25, 23.5, 22.75, 22.0])
+    assert steps[-1]['K1_Nm_per_rad'] == [10.2]
+    with pytest.raises(ParameterError, match="'law' is a string"):
+        parameter_steps(cp, {'law': 'pd_gravity'}, 3)
+
+
+@pytest.mark.parametrize('config, change, ramped, at_once', [
+    ('tuned.yaml', {'link_mass_kg': [1.02]}, 2.0, 40.0),
+    ('two_link.yaml', {'link_mass_kg': [1.02, 0.51]}, 5.0, 50.0)])
+def test_a_model_change_in_model_mode_comes_in_steps(config, change, ramped, at_once):
+    """'model' mode trusts its model: one step of 2 % in the link masses moves tuned.yaml's
+    u_m by 48.8 N m and loses the 2-link arm (|e_L| 3.67 rad). The node sends it in 100 steps
+    over model_change_ramp_s (1 s): 0.65 N m and 2.6 N m, tracking kept."""
+    pp = dict(node_params(CONFIG / config, 'plant'), duration_s=3.5)
+    cp = node_params(CONFIG / config, 'controller')
+    _, u0, e0, _ = run_with_change(pp, cp, T_CHANGE)
+    k = int(round(T_CHANGE * 1000))
+    _, u, e, law = run_with_change(pp, cp, T_CHANGE, change)
+    assert law.continues_run and law.params['link_mass_kg'] == change['link_mass_kg']
+    assert np.max(np.abs(u[k:] - u0[k:])) < ramped                       # N m
+    assert np.max(np.abs(e[k:])) < 10 * np.max(np.abs(e0[k:]))
+    _, u, _, _ = run_with_change(pp, cp, T_CHANGE, {**change, 'model_change_ramp_s': 0.0})
+    assert np.max(np.abs(u[k:] - u0[k:])) > at_once
+
+
+def test_model_ramp_steps_and_where_it_applies():
+    tuned = node_params(CONFIG / 'tuned.yaml', 'controller')
+    new = {**tuned, 'link_mass_kg': [1.5], 'k_L': 3.0}
+    ramp = ModelRamp.between(tuned, new)
+    assert len(ramp.sets) == 100 and ramp.sets[-1] == new
+    assert ramp.sets[0]['link_mass_kg'] == pytest.approx([1.005]) and ramp.sets[0]['k_L'] == 3.0
+    assert ramp.due(2.0) is ramp.sets[0] and ramp.due(2.005) is None
+    assert ramp.due(2.01) is ramp.sets[1] and ramp.due(2.5) is ramp.sets[50]
+    assert not ramp.done and ramp.due(9.0) is ramp.sets[-1] and ramp.done
+    robust = node_params(CONFIG / 'robust.yaml', 'controller')              # 'corrected'
+    assert ModelRamp.between(robust, {**robust, 'link_mass_kg': [1.5]}) is None
+    assert ModelRamp.between(tuned, {**tuned, 'k_L': 3.0}) is None          # gains: faded
+    assert ModelRamp.between(tuned, {**new, 'model_change_ramp_s': 0.0}) is None
 
 
 def test_a_gain_step_is_faded_out():

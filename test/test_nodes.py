@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import pytest
@@ -144,6 +145,15 @@ def tuned_controller():
     yield from controller_of('tuned.yaml')
 
 
+def _sample(node, k: int) -> tuple:
+    """Sample k (1 ms apart) of a made-up motion sent to ``node``: (t [s], the six states)."""
+    ns, q, dq = k * 1_000_000, 1.5708 + 1e-3 * k, 1.0 - 1e-2 * k
+    node.on_links(links(ns, q=q, dq=dq))
+    node.on_motors(motors(ns, qm=(q + 0.01 * k, q + 0.012 * k), dqm=(dq + 0.1, dq + 0.12)))
+    return ns / 1e9, tuple(np.array([x]) for x in (q, dq, q + 0.01 * k, dq + 0.1,
+                                                   q + 0.012 * k, dq + 0.12))
+
+
 def test_controller_parameter_change_continues_the_run_and_fades_the_step(tuned_controller):
     """tuned.yaml ('model' derivatives, a start-up reference planned at the first sample): after
     a gain change the command is the core law's with the new gains continuing the old law's
@@ -152,14 +162,7 @@ def test_controller_parameter_change_continues_the_run_and_fades_the_step(tuned_
     node = tuned_controller
     p = node_params(CONFIG / 'tuned.yaml', 'controller')
     old = make_law(p)
-
-    def sample(k):
-        ns, q, dq = k * 1_000_000, 1.5708 + 1e-3 * k, 1.0 - 1e-2 * k
-        node.on_links(links(ns, q=q, dq=dq))
-        node.on_motors(motors(ns, qm=(q + 0.01 * k, q + 0.012 * k), dqm=(dq + 0.1, dq + 0.12)))
-        return ns / 1e9, tuple(np.array([x]) for x in (q, dq, q + 0.01 * k, dq + 0.1,
-                                                       q + 0.012 * k, dq + 0.12))
-
+    sample = partial(_sample, node)
     for k in (0, 1):
         t, x = sample(k)
         old.step(t, *x)
@@ -175,7 +178,27 @@ def test_controller_parameter_change_continues_the_run_and_fades_the_step(tuned_
             u_fresh = fresh.step(t, *x).u_m[0].tolist()
             assert abs(expected[0] - u_fresh[0]) > 1e-3              # a new start-up differs
     assert node.law.gains.k_L == 100.0 and node.law._t0 == 0.0     # the run of t = 0 goes on
-    assert fade.done and node.fade is None                          # faded out after 0.1 s
+    assert fade.done and node.changes.fade is None                  # faded out after 0.1 s
+
+
+def test_controller_sends_a_model_change_in_steps(tuned_controller):
+    """tuned.yaml ('model' mode): a change of the link mass reaches the law in 100 steps, one
+    at the first sample 10 ms after the last, over model_change_ramp_s (1 s); a gain changed
+    with it comes at once (core/transfer.py, ModelRamp)."""
+    node = tuned_controller
+    for k in (0, 1):
+        _sample(node, k)
+    assert node.set_parameters([Parameter('link_mass_kg', value=[1.5]),
+                                Parameter('k_L', value=100.0)])[0].successful
+    masses = []
+    for k in range(2, 1010):
+        _sample(node, k)
+        masses.append(node.law.params['link_mass_kg'][0])
+    assert node.law.gains.k_L == 100.0 and node.law.continues_run
+    assert masses[0] == pytest.approx(1.005) and masses[9] == masses[0]
+    assert masses[10] == pytest.approx(1.01) and masses[500] == pytest.approx(1.255)
+    assert masses[-1] == 1.5 and node.changes.ramp is None
+    assert len(set(masses)) == 100
 
 
 def test_schedule_entries():

@@ -408,8 +408,16 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               minimum=0.0),
     ParamSpec('change_fade_s', 'double', 0.1, 's',
               'Bumpless run-time parameter change: the step the new parameters make in u_m at '
-              'the sample of the change fades out over this time (core/transfer.py); 0: the '
-              'new commands at once.', minimum=0.0),
+              'the sample of the change fades out over this time (core/transfer.py); changes '
+              'closer than this superpose, each fading on its own clock; 0: the new commands '
+              'at once.', minimum=0.0),
+    ParamSpec('model_change_ramp_s', 'double', 1.0, 's',
+              "'model' mode: a run-time change of the model (link, actuator and gravity "
+              'parameters) reaches the law in equal steps every 10 ms over this time, each '
+              "step faded by change_fade_s; 'model' mode trusts its model, and one step of 2 % "
+              "in the link mass moved tuned.yaml's u_m by 48.8 N m, 100 steps over 1 s by "
+              "0.65 N m (core/transfer.py); 0: at once. 'corrected' mode measures the model's "
+              'error and takes a change at once.', minimum=0.0),
     ParamSpec('robust_slope_max', 'double_array', [0.0, 0.0, 0.0], 'mixed',
               "'model' mode: cap on the slope at zero of v_L (N m s/rad), v_eta_i (1/s), v_pi_i "
               "(N m s/rad): v = y rho^2 / (rho ||y|| + eps + rho^2 / cap); 0: no cap, the "

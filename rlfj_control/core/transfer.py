@@ -21,13 +21,33 @@ step has faded T after its change). Restarting the running fades at each change 
 old fade's remainder taken into the new step at full weight) keeps the past steps from ever
 fading while changes keep coming: tuned.yaml with K1 ramped 10 -> 10.2 N m/rad in 1000
 changes over 1 s lost tracking (|e_L| 1.94 rad), and 100 link-mass changes 1 -> 1.02 kg over
-1 s drove u_m to the 50 N m limit (test_law_continuation.py).
+1 s drove u_m to the 50 N m limit (``python -m rlfj_sim.param_change --steps``).
+
+A change of the model in derivative mode 'model' is more than a step to fade: that mode
+trusts its model for the derivative terms, so the new law's windup target differs, and the
+stiff cascade moves there within some 50 ms whatever the fade (one change of tuned.yaml's link
+mass by 2 %: u_m 48.8 N m away from the run without it; a gear ratio by 2 %: tracking lost,
+|e_L| 2.58 rad). Sent in small steps, it is not (100 steps over 1 s: 0.65 N m; the gear ratio:
+7.5 N m, |e_L| 4.8e-4 rad). So :class:`ModelRamp` sends such a change in equal steps every
+``MODEL_RAMP_STEP_S`` over ``model_change_ramp_s``, and :class:`LawChanges` applies the
+changes, ramps and fades of a running law, for the controller node and the offline tools alike.
+'corrected' mode measures its model's error (the residual of the measured acceleration) and
+takes a change at once: one build there costs 11 ms, against 0.5 ms in 'model' mode.
 """
 from __future__ import annotations
 
+import math
+from typing import Callable, Mapping
+
 import numpy as np
 
-from .law import LawOutput
+from .law import LawOutput, make_law
+from .params import CONTROLLER_PARAMS, MODEL_PARAMS, ParameterError, check_value
+
+_SPECS = {s.name: s for s in CONTROLLER_PARAMS}
+#: the parameters of the model (2.1)-(2.3) that a ramp moves: MODEL_PARAMS' numeric ones
+MODEL_NUMBERS = tuple(s.name for s in MODEL_PARAMS if s.kind in ('double', 'double_array'))
+MODEL_RAMP_STEP_S = 0.01    # the interval of a model ramp's steps [s]
 
 
 def fade_weight(s: float) -> float:
@@ -95,4 +115,139 @@ class CommandFade:
                 u = np.minimum(np.maximum(u, -lim), lim)
             u_m.append(u)
         out.u_m = tuple(u_m)
+        return out
+
+
+def parameter_steps(start: Mapping, change: Mapping, steps: int) -> list[dict]:
+    """The values of ``change`` reached from those of ``start`` in ``steps`` equal steps (the
+    last is ``change`` itself), one dict per step; steps > 1 only for numeric parameters
+    (double, arrays of them), each value checked against its rule (ParameterError)."""
+    if steps < 1:
+        raise ParameterError(f'steps: at least 1, got {steps}')
+    if steps == 1:
+        return [dict(change)]
+    out = [{} for _ in range(steps)]
+    for name, value in change.items():
+        kind = _SPECS[name].kind
+        if kind not in ('double', 'double_array'):
+            raise ParameterError(f"{steps} steps: '{name}' is a {kind}; only numeric "
+                                 'parameters (double, double_array) can be stepped')
+        a, b = np.asarray(start[name], float), np.asarray(value, float)
+        if a.shape != b.shape:
+            raise ParameterError(f"{steps} steps: '{name}' changes its length ({a.size} -> "
+                                 f'{b.size}); it cannot be stepped')
+        for k in range(1, steps + 1):
+            v = b if k == steps else a + (b - a) * (k / steps)
+            out[k - 1][name] = check_value(_SPECS[name], v.tolist() if v.ndim else float(v))
+    return out
+
+
+class ModelRamp:
+    """A run-time change from the parameter set ``old`` to ``new`` (both validated) whose
+    model parameters go into the law in equal steps, one every MODEL_RAMP_STEP_S over
+    ``new['model_change_ramp_s']`` (module docstring); the other parameters of the change
+    come with the first step. :meth:`due` gives the set to take into use at a sample.
+    :meth:`between` makes one only where a ramp applies."""
+
+    def __init__(self, old: Mapping, new: Mapping, names: list[str]):
+        n = max(1, math.ceil(new['model_change_ramp_s'] / MODEL_RAMP_STEP_S - 1e-9))
+        self.sets = [{**new, **step}
+                     for step in parameter_steps(old, {k: new[k] for k in names}, n)]
+        self.t0 = None
+        self.next = 0               # the index of the next set to hand out
+
+    @classmethod
+    def between(cls, old: Mapping, new: Mapping) -> 'ModelRamp | None':
+        """The ramp of the change ``old`` -> ``new``, or None where there is none to make: a
+        robust law in 'model' mode before and after, the same joints and model, a change of
+        some model parameter, and model_change_ramp_s > 0."""
+        same = all(old[k] == new[k] for k in ('law', 'derivative_mode', 'joints', 'model'))
+        if not (same and new['law'] == 'robust' and new['derivative_mode'] == 'model'
+                and new['model_change_ramp_s'] > 0.0):
+            return None
+        names = [k for k in MODEL_NUMBERS if old[k] != new[k]]
+        return cls(old, new, names) if names else None
+
+    @property
+    def done(self) -> bool:
+        return self.next >= len(self.sets)
+
+    def due(self, t: float) -> dict | None:
+        """The parameter set to take into use at the sample t [s] (the newest step due; the
+        first at the first sample asked), or None."""
+        if self.t0 is None:
+            self.t0 = t
+        k = min(int(math.floor((t - self.t0) / MODEL_RAMP_STEP_S + 1e-9)), len(self.sets) - 1)
+        if k < self.next:
+            return None
+        self.next = k + 1
+        return self.sets[k]
+
+
+class LawChanges:
+    """The run-time parameter changes of a running law, as the controller node applies them
+    between two samples: :meth:`stage` a validated parameter set; :meth:`before` the next
+    step builds the law of the staged set (or of a ramp's next step, :class:`ModelRamp`)
+    continuing the run of the last (``make_law(..., previous=)``), and starts the fade of its
+    step (:class:`CommandFade`, superposed on any still running); :meth:`after` the step adds
+    the faded steps. ``params``, ``law``: the set and the law in use. ``build(p, previous)``
+    makes the law (default :func:`make_law`; the node's also re-configures itself); ``carry``
+    False: a new law does not continue the run (a comparison)."""
+
+    def __init__(self, params: Mapping, law, build: Callable | None = None,
+                 carry: bool = True):
+        self.params, self.law = params, law
+        self.build = build or (lambda p, previous: make_law(p, previous=previous))
+        self.carry = carry
+        self.staged = None
+        self.ramp = None
+        self.fade = None
+        self.changes = 0            # the laws built for changes so far (ramp steps included)
+
+    def stage(self, params: Mapping) -> None:
+        """A validated run-time change, taken into use at the next :meth:`before`."""
+        self.staged = params
+
+    def restart(self) -> None:
+        """A new run (a new time base): the law of the newest parameters (a running ramp's
+        last step) built afresh, nothing faded; a staged change stays staged."""
+        if self.ramp is not None:
+            self.params, self.ramp = self.ramp.sets[-1], None
+        self.fade = None
+        self.law = self.build(self.params, None)
+
+    def before(self, t: float, running: bool = True) -> str | None:
+        """At the sample t [s], before the law's step: 'change' if a staged change came into
+        use, 'ramp' for a ramp's further step, else None. ``running`` False (no sample
+        answered yet): a change comes at once, with nothing to fade."""
+        p, what = None, None
+        if self.staged is not None:
+            new, self.staged = self.staged, None
+            self.ramp = ModelRamp.between(self.params, new) if running else None
+            p, what = (new if self.ramp is None else self.ramp.due(t)), 'change'
+        elif self.ramp is not None:
+            p, what = self.ramp.due(t), 'ramp'
+        if self.ramp is not None and self.ramp.done:
+            self.ramp = None
+        if p is None:
+            return None
+        old = self.law
+        self.law = self.build(p, old if self.carry else None)
+        self.params = p
+        self.changes += 1
+        if not running:
+            self.fade = None
+        elif p['change_fade_s'] > 0.0:
+            self.fade = CommandFade(old, p['change_fade_s'], self.law.command_limit, self.fade)
+        return what
+
+    def after(self, t: float, states: tuple, out: LawOutput) -> LawOutput:
+        """The law's output ``out`` at the sample t for ``states``, with the faded steps of
+        the changes added (and the law told what was sent)."""
+        if self.fade is None:
+            return out
+        out = self.fade.apply(t, states, out)
+        self.law.sent(out.u_m)
+        if self.fade.done:
+            self.fade = None
         return out

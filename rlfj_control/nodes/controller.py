@@ -44,7 +44,7 @@ import numpy as np
 from rclpy.node import Node
 
 from rlfj_control.core.law import LawOutput, ModelDerivativeLaw, make_law
-from rlfj_control.core.transfer import CommandFade
+from rlfj_control.core.transfer import LawChanges
 from rlfj_control.core.params import CONTROLLER_PARAMS
 from rlfj_control.core.sampled import sampled_data_warnings
 from rlfj_control.core.supervision import (REASONS, LatencyHistogram, Rejections, StampGate,
@@ -70,10 +70,10 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__('controller')
-        self._new_params: dict[str, Any] | None = None
-        self.fade: CommandFade | None = None    # of the last run-time change, while it lasts
         self.watchdog: Watchdog | None = None
         self.configure(declare_parameters(self, CONTROLLER_PARAMS, on_change=self.stage))
+        # run-time changes: staged, built before the next sample, faded, model ramps
+        self.changes = LawChanges(self.params, self.law, build=self._build)
         self.gate = StampGate()
         self.rejections = Rejections()
         self._logged_at: dict[str, float] = {}     # last log of each rejection reason
@@ -124,9 +124,14 @@ class ControllerNode(Node):
             self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s,
                                                      self.check_watchdog)
 
+    def _build(self, p: dict[str, Any], previous) -> Any:
+        """The law of ``p`` for a run-time change (LawChanges), the node configured for it."""
+        self.configure(p, previous=previous)
+        return self.law
+
     def stage(self, p: dict[str, Any]) -> None:
         """A validated run-time change: applied before the next sample."""
-        self._new_params = p
+        self.changes.stage(p)
 
     # --- input ---------------------------------------------------------------------------
     @property
@@ -212,32 +217,25 @@ class ControllerNode(Node):
             self.pub_state.publish(self._last[2])
             return
         if self._rebase:                  # a new time base: the law starts afresh
-            self.configure(self.params)
-            self.fade = None
+            self.changes.restart()
             self._rebase = False
             self.new_time_bases += 1
             self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
                                    'after the watchdog tripped (a restarted plant?)')
-        if self._new_params is not None:       # the run continues (start-up, integral)
-            previous = self.law
-            self.configure(self._new_params, previous=previous)
-            self._new_params = None
-            fade_s = self.params['change_fade_s']
-            self.fade = (CommandFade(previous, fade_s, self.law.command_limit, self.fade)
-                         if fade_s > 0.0 and self.samples > 0 else None)
+        changed = self.changes.before(from_ns(ns), running=self.samples > 0)
+        if changed == 'change':          # the run continues (start-up, integral)
             restart = (isinstance(self.law, ModelDerivativeLaw) and not self.law.continues_run
                        and self.samples > 0)
+            ramp = self.changes.ramp
             self.get_logger().info('new parameters in effect' + (
                 ': a new start-up from this sample (the law, derivative mode or joints changed)'
-                if restart else ''))
+                if restart else '') + (
+                f'; the model in {len(ramp.sets)} steps over '
+                f"{self.params['model_change_ramp_s']:g} s" if ramp is not None else ''))
         q, dq = links
         started = time.perf_counter()
         out = self.law.step(from_ns(ns), q, dq, *motors)
-        if self.fade is not None:              # bumpless: the change's step faded out
-            out = self.fade.apply(from_ns(ns), (q, dq, *motors), out)
-            self.law.sent(out.u_m)             # the actuator check tests what was sent
-            if self.fade.done:
-                self.fade = None
+        out = self.changes.after(from_ns(ns), (q, dq, *motors), out)   # the faded steps
         self.law_time.add(time.perf_counter() - started)
         if not all(np.all(np.isfinite(u)) for u in out.u_m):
             self.non_finite += 1
