@@ -106,18 +106,22 @@ def test_fade_weight_falls_smoothly_from_one_to_zero():
     assert abs(slope[0]) < 1e-5 and abs(slope[-1]) < 1e-5 and np.max(np.abs(slope)) < 1.9
 
 
-def _unclipped_tuned() -> dict:
-    """tuned.yaml's controller without its command limit: at the made-up states of the fade
-    tests the commands are far beyond 50 N m, and clipped they would all be equal."""
-    return dict(node_params(CONFIG / 'tuned.yaml', 'controller'), command_limit_Nm=[0.0, 0.0])
+STATES = tuple(np.array([x]) for x in (1.6, 0.9, 1.65, 0.95, 1.66, 0.97))   # made up
+
+
+def _alpha_change() -> tuple:
+    """tuned.yaml's controller without its command limit (at STATES the commands are far
+    beyond 50 N m, and clipped they would all be equal), its law stepped at t = 0, and the law
+    of alpha 22 continuing it."""
+    tuned = dict(node_params(CONFIG / 'tuned.yaml', 'controller'), command_limit_Nm=[0.0, 0.0])
+    old = make_law(tuned)
+    old.step(0.0, *STATES)
+    return tuned, old, make_law(dict(tuned, alpha_per_s=22.0), previous=old)
 
 
 def test_command_fade_starts_at_the_old_command_and_ends_at_the_new_one():
-    tuned = _unclipped_tuned()
-    states = tuple(np.array([x]) for x in (1.6, 0.9, 1.65, 0.95, 1.66, 0.97))
-    old = make_law(tuned)
-    old.step(0.0, *states)
-    new = make_law(dict(tuned, alpha_per_s=22.0), previous=old)
+    tuned, old, new = _alpha_change()
+    states = STATES
     fade = CommandFade(old, 0.1)
     u_old = make_law(tuned, previous=old).step(0.001, *states).u_m     # the old gains, same run
     at_change = fade.apply(0.001, states, new.step(0.001, *states)).u_m
@@ -135,11 +139,8 @@ def test_fades_of_changes_closer_than_the_fade_time_superpose():
     """Three laws (alpha 25, 22, 20), changes at 1 ms and 51 ms, fades of 0.1 s: at the second
     change the command is the one the first fade gave (continuous); the first step then goes
     on fading on its own clock (gone at 101 ms), the second on its own (gone at 151 ms)."""
-    tuned = _unclipped_tuned()
-    states = tuple(np.array([x]) for x in (1.6, 0.9, 1.65, 0.95, 1.66, 0.97))
-    old = make_law(tuned)
-    old.step(0.0, *states)
-    mid = make_law(dict(tuned, alpha_per_s=22.0), previous=old)
+    tuned, old, mid = _alpha_change()
+    states = STATES
     first = CommandFade(old, 0.1)
     u_old = make_law(tuned, previous=old).step(0.001, *states).u_m[0][0]
     assert first.apply(0.001, states, mid.step(0.001, *states)).u_m[0][0] == pytest.approx(
