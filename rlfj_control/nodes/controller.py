@@ -232,6 +232,8 @@ class ControllerNode(Node):
                 if restart else '') + (
                 f'; the model in {len(ramp.sets)} steps over '
                 f"{self.params['model_change_ramp_s']:g} s" if ramp is not None else ''))
+        elif changed == 'ramp' and self.changes.ramp is None:
+            self.get_logger().info('the model change is complete: the law has its last step')
         q, dq = links
         started = time.perf_counter()
         out = self.law.step(from_ns(ns), q, dq, *motors)
