@@ -12,7 +12,7 @@ without the change, and prints how far the commands and the error move. ``--fres
 new law without taking over the run (a new start-up from that sample), for comparison.
 ``--steps N --over S`` sends the change as N equal steps over S seconds, as a script or a
 slider would: ``--params-file config/tuned.yaml --set K1_Nm_per_rad=[10.2] --steps 1000 --over
-1`` (one change a sample; their fades overlap, :mod:`rlfj_control.core.transfer`) In 'model'
+1`` (one change a sample; their fades overlap, :mod:`rlfj_control.core.transfer`). In 'model'
 mode the node sends a change of the model in steps itself (``model_change_ramp_s``; ``--set
 model_change_ramp_s=0`` shows the change at once).
 """
@@ -134,10 +134,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     t, u0, e0, _ = run_with_change(pp, cp, args.at)
     # how the change is taken (its fade, the model ramp) holds for the change itself, not
     # stepped with it
-    how_taken = {k: change.pop(k) for k in TRANSFER_SETTINGS if k in change}
-    _, u, e, law = run_with_change(pp, {**cp, **how_taken}, args.at, change,
+    how_taken = {k: v for k, v in change.items() if k in TRANSFER_SETTINGS}
+    stepped = {k: v for k, v in change.items() if k not in TRANSFER_SETTINGS}
+    _, u, e, law = run_with_change(pp, {**cp, **how_taken}, args.at, stepped,
                                    carry=not args.fresh, steps=args.steps, over_s=over)
-    change.update(how_taken)
     k = int(np.searchsorted(t, args.at - 1e-9))
     if args.fresh:
         how = 'a new start-up (--fresh)'

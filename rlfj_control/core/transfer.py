@@ -202,7 +202,6 @@ class LawChanges:
         self.staged = None
         self.ramp = None
         self.fade = None
-        self.changes = 0            # the laws built for changes so far (ramp steps included)
 
     def stage(self, params: Mapping) -> None:
         """A validated run-time change, taken into use at the next :meth:`before`."""
@@ -234,10 +233,7 @@ class LawChanges:
         old = self.law
         self.law = self.build(p, old if self.carry else None)
         self.params = p
-        self.changes += 1
-        if not running:
-            self.fade = None
-        elif p['change_fade_s'] > 0.0:
+        if running and p['change_fade_s'] > 0.0:
             self.fade = CommandFade(old, p['change_fade_s'], self.law.command_limit, self.fade)
         return what
 
