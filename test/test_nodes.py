@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from functools import partial
 
 import numpy as np
@@ -21,7 +23,7 @@ from rlfj_control.core.params import ParameterError
 from rlfj_msgs.srv import ActuatorFault
 
 from conftest import CONFIG
-from helpers import status_values
+from helpers import child_env, status_values
 
 # No rclpy signal handlers in pytest's process (as conftest's ros_node): they would outlive the
 # test, and a worker process forked later (rlfj_sim.pool) would inherit a SIGTERM that does not
@@ -199,6 +201,18 @@ def test_controller_sends_a_model_change_in_steps(tuned_controller):
     assert masses[10] == pytest.approx(1.01) and masses[500] == pytest.approx(1.255)
     assert masses[-1] == 1.5 and node.changes.ramp is None
     assert len(set(masses)) == 100
+
+
+def test_the_change_cost_benchmark_counts_the_ramp_s_builds():
+    """benchmarks/param_change_cost.py, 60 samples: the change at sample 30 builds a law at
+    30, 40 and 50 (the ramp's steps 10 ms apart) and prints the three figure lines."""
+    done = subprocess.run([sys.executable, str(CONFIG.parent / 'benchmarks' /
+                                               'param_change_cost.py'), '--samples', '60'],
+                          capture_output=True, text=True, env=child_env(), timeout=120)
+    assert done.returncode == 0, done.stderr
+    out = done.stdout
+    assert 'before the change' in out and 'after the change' in out, out
+    assert 'samples that built a law: 3, at 30..50' in out, out
 
 
 def test_schedule_entries():

@@ -1,0 +1,129 @@
+"""What a run-time parameter change costs the controller node's sample: the wall time of one
+sample (pairing the two state messages, the law step, the change's law builds and fades, the
+publishing), before and after a change.
+
+    python benchmarks/param_change_cost.py [--config config/tuned.yaml]
+                                           [--set link_mass_kg=[1.02] ...] [--samples 2000]
+
+The controller node runs in this process on the params file's closed loop: the offline plant
+(2.1)-(2.3) in lockstep (rlfj_sim.offline.lockstep), its states handed to the node's two
+subscription callbacks as the messages DDS would deliver, the node's command back to the plant.
+No DDS in between, so the figure is the node's own work per sample. At sample ``--samples`` / 2
+the change is set (``set_parameters``, as ``ros2 param set`` does); in 'model' mode a model
+change then reaches the law in steps every 10 ms over model_change_ramp_s (core/transfer.py),
+each step one law build. Prints p50, p99 and max of the sample time before the change, after
+it, and over the samples that built a law, with the conditions (config, rate, joints, cores).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import rclpy  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from rlfj_control.core.config import node_params  # noqa: E402
+from rlfj_control.nodes import wire  # noqa: E402
+from rlfj_control.nodes.controller import ControllerNode  # noqa: E402
+from rlfj_sim.offline import lockstep  # noqa: E402
+from rlfj_sim.plant import Plant  # noqa: E402
+
+
+class NodeInTheLoop:
+    """The controller node as a law of the lockstep loop: ``step`` hands the sample to its
+    callbacks and returns its command; the wall time of each sample is kept, and the samples
+    at which the node built a law for a change."""
+
+    def __init__(self, node: ControllerNode, change: list[Parameter], change_at: int):
+        self.node, self.change, self.change_at = node, change, change_at
+        self.k = 0
+        self.times: list[float] = []
+        self.built: list[int] = []
+        build = node.changes.build
+
+        def counted(p, previous):
+            self.built.append(self.k)
+            return build(p, previous)
+        node.changes.build = counted
+
+    def step(self, t, q, dq, q_m1, dq_m1, q_m2, dq_m2):
+        node = self.node
+        if self.k == self.change_at:
+            results = node.set_parameters(self.change)
+            refused = [r.reason for r in results if not r.successful]
+            if refused:
+                raise SystemExit(f'param_change_cost: the change was refused: {refused}')
+        ns = int(round(t * 1e9))
+        links = wire.joint_state(ns, node.joints, q, dq, np.zeros_like(q))
+        motors = wire.joint_state(ns, node.motors, np.concatenate((q_m1, q_m2)),
+                                  np.concatenate((dq_m1, dq_m2)), np.zeros(2 * q.size))
+        started = time.perf_counter()
+        node.on_links(links)
+        node.on_motors(motors)
+        self.times.append(time.perf_counter() - started)
+        self.k += 1
+        command = node._last[1]
+        return _Command((np.asarray(command.u_m1, float), np.asarray(command.u_m2, float)))
+
+
+class _Command:
+    def __init__(self, u_m):
+        self.u_m = u_m
+
+
+def figures(times_s) -> str:
+    us = 1e6 * np.asarray(times_s)
+    return (f'p50 {np.percentile(us, 50):7.0f} us, p99 {np.percentile(us, 99):7.0f} us, '
+            f'max {us.max():7.0f} us ({us.size} samples)')
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--config', default=str(ROOT / 'config' / 'tuned.yaml'))
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help='the controller parameter change (default link_mass_kg=[1.02])')
+    ap.add_argument('--samples', type=int, default=2000)
+    args = ap.parse_args(argv)
+    items = args.set or ['link_mass_kg=[1.02]']
+    change = []
+    for item in items:
+        name, _, text = item.partition('=')
+        change.append(Parameter(name, value=yaml.safe_load(text)))
+    pp = node_params(args.config, 'plant')
+    rclpy.init(args=['--ros-args', '--params-file', args.config, '--log-level', 'warn'],
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = ControllerNode()
+        loop = NodeInTheLoop(node, change, args.samples // 2)
+        plant = Plant.from_params(pp)
+        lockstep(plant, loop, args.samples - 1, lambda k, plant, out: None)
+        p = node.params
+        print(f'param_change_cost: {args.config}, {p["law"]} ({p["derivative_mode"]}), '
+              f'{len(node.joints)} joint(s), rate {p["rate_hz"]:g} Hz (period '
+              f'{1e6 / p["rate_hz"]:.0f} us), {os.cpu_count()} cores, the node in-process on '
+              f'the offline plant; change {", ".join(items)} at sample {loop.change_at}')
+        times, k = loop.times, loop.change_at
+        builds = [i for i in loop.built if i >= k]
+        print(f'  before the change  {figures(times[10:k])}')
+        print(f'  after the change   {figures(times[k:])}')
+        print(f'  samples that built a law: {len(builds)}, at {builds[0]}..{builds[-1]}: '
+              f'{figures([times[i] for i in builds])}' if builds
+              else '  samples that built a law: none')
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
