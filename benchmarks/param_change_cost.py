@@ -21,9 +21,9 @@ import os
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -33,9 +33,11 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from rlfj_control.core.config import node_params  # noqa: E402
+from rlfj_control.core.params import ParameterError  # noqa: E402
 from rlfj_control.nodes import wire  # noqa: E402
 from rlfj_control.nodes.controller import ControllerNode  # noqa: E402
 from rlfj_sim.offline import lockstep  # noqa: E402
+from rlfj_sim.param_change import parse_change  # noqa: E402
 from rlfj_sim.plant import Plant  # noqa: E402
 
 
@@ -73,12 +75,8 @@ class NodeInTheLoop:
         self.times.append(time.perf_counter() - started)
         self.k += 1
         command = node._last[1]
-        return _Command((np.asarray(command.u_m1, float), np.asarray(command.u_m2, float)))
-
-
-class _Command:
-    def __init__(self, u_m):
-        self.u_m = u_m
+        return SimpleNamespace(u_m=(np.asarray(command.u_m1, float),
+                                    np.asarray(command.u_m2, float)))
 
 
 def figures(times_s) -> str:
@@ -95,10 +93,11 @@ def main(argv=None) -> int:
     ap.add_argument('--samples', type=int, default=2000)
     args = ap.parse_args(argv)
     items = args.set or ['link_mass_kg=[1.02]']
-    change = []
-    for item in items:
-        name, _, text = item.partition('=')
-        change.append(Parameter(name, value=yaml.safe_load(text)))
+    try:
+        change = [Parameter(k, value=v) for k, v in parse_change(items).items()]
+    except ParameterError as exc:
+        print(f'param_change_cost: {exc}', file=sys.stderr)
+        return 2
     pp = node_params(args.config, 'plant')
     rclpy.init(args=['--ros-args', '--params-file', args.config, '--log-level', 'warn'],
                signal_handler_options=SignalHandlerOptions.NO)

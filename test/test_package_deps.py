@@ -38,12 +38,17 @@ def imported_modules() -> dict[str, str]:
     return found
 
 
+def readme_pip_pins() -> dict[str, str]:
+    """distribution -> version of README's install line 'pip install NAME==VERSION ...'."""
+    readme = (ROOT / 'README.md').read_text()
+    pip_line = next(line for line in readme.splitlines() if line.startswith('pip install '))
+    return dict(re.findall(r'([A-Za-z0-9_.-]+)==(\S+)', pip_line))
+
+
 def test_every_import_is_declared():
     root = ET.parse(ROOT / 'package.xml').getroot()
     declared = {e.text for e in root if e.tag in ('depend', 'exec_depend')}
-    readme = (ROOT / 'README.md').read_text()
-    pip_line = next(line for line in readme.splitlines() if line.startswith('pip install '))
-    pip_pins = set(re.findall(r'([A-Za-z0-9_.-]+)==', pip_line))
+    pip_pins = readme_pip_pins()
     missing = []
     for name, where in imported_modules().items():
         if name in sys.stdlib_module_names or name in OWN:
@@ -61,7 +66,5 @@ def test_the_pip_pins_are_the_environment_s():
     """README's pip line pins the versions requirements.txt installs here."""
     pins = dict(re.findall(r'^([A-Za-z0-9_.-]+)==(\S+)$', (ROOT / 'requirements.txt').read_text(),
                            re.M))
-    readme = (ROOT / 'README.md').read_text()
-    pip_line = next(line for line in readme.splitlines() if line.startswith('pip install '))
-    for dist, version in re.findall(r'([A-Za-z0-9_.-]+)==(\S+)', pip_line):
+    for dist, version in readme_pip_pins().items():
         assert pins.get(dist) == version, (dist, version, pins.get(dist))
