@@ -20,6 +20,8 @@ Euclidean norm); a profile that needs more than a rounding's change is refused.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .law_kernel import plan_segments
@@ -46,13 +48,19 @@ def knot_values(snap: np.ndarray) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=8)
 def end_conditions(n: int) -> tuple[np.ndarray, np.ndarray]:
     """(M, b) with M snap = b exactly when the plan of ``n`` knot values ends at rest: E and
     its first three derivatives, and the snap, zero at s = 1 (the end values are affine in
-    the snap values)."""
+    the snap values). Read-only and kept per n: n + 1 integrations of the plan in Python cost
+    7 ms at 40 knots, most of a law build with startup_shape 'snap' (robust.yaml), and a
+    run-time parameter change builds the law again (core/transfer.py)."""
     base = knot_values(np.zeros(n))[-1]
     M = np.stack([knot_values(e)[-1] - base for e in np.eye(n)], axis=1)
-    return np.vstack([M, np.eye(n)[-1]]), -np.concatenate([base, [0.0]])
+    out = np.vstack([M, np.eye(n)[-1]]), -np.concatenate([base, [0.0]])
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 class SnapPlan:
