@@ -1,6 +1,7 @@
-"""What a run-time parameter change costs the controller node's sample: the wall time of one
-sample (pairing the two state messages, the law step, the change's law builds and fades, the
-publishing), before and after a change.
+"""What a run-time parameter change costs the controller node's sample: the wall time from a
+sample's arrival to its command's publishing (pairing the two state messages, the law step,
+taking a change into use and fading its step), and of the whole callback (with the work done
+after the command is out: the law of a ramp's next step), before and after a change.
 
     python benchmarks/param_change_cost.py [--config config/tuned.yaml]
                                            [--set link_mass_kg=[1.02] ...] [--samples 2000]
@@ -11,8 +12,10 @@ subscription callbacks as the messages DDS would deliver, the node's command bac
 No DDS in between, so the figure is the node's own work per sample. At sample ``--samples`` / 2
 the change is set (``set_parameters``, as ``ros2 param set`` does); in 'model' mode a model
 change then reaches the law in steps every 10 ms over model_change_ramp_s (core/transfer.py),
-each step one law build. Prints p50, p99 and max of the sample time before the change, after
-it, and over the samples that built a law, with the conditions (config, rate, joints, cores).
+each step one law build, made between samples (core/transfer.py, LawChanges.prepare). Prints
+p50, p99 and max of those times before the change, after it, and over the samples at which a
+change or a ramp step came into use; the time of the parameter call (which builds the first
+law); and where each law build ran; with the conditions (config, rate, joints, cores).
 """
 from __future__ import annotations
 
@@ -43,25 +46,46 @@ from rlfj_sim.plant import Plant  # noqa: E402
 
 class NodeInTheLoop:
     """The controller node as a law of the lockstep loop: ``step`` hands the sample to its
-    callbacks and returns its command; the wall time of each sample is kept, and the samples
-    at which the node built a law for a change."""
+    callbacks and returns its command. Kept per sample: the wall time until the command was
+    published (what the plant waits for) and of the whole callback; the samples at which a
+    change or a ramp's step came into use; each law build, with where it ran (on the sample
+    path: before the command; between samples: after it, or in the parameter call)."""
 
     def __init__(self, node: ControllerNode, change: list[Parameter], change_at: int):
         self.node, self.change, self.change_at = node, change, change_at
         self.k = 0
-        self.times: list[float] = []
-        self.built: list[int] = []
-        build = node.changes.build
+        self.command_s: list[float] = []
+        self.callback_s: list[float] = []
+        self.switched: list[int] = []
+        self.builds: list[tuple[int, str]] = []
+        self.set_call_s = None
+        self._started = self._sent = None
+        changes, publish, before = node.changes, node.pub_cmd.publish, node.changes.before
+        build = changes.build
 
-        def counted(p, previous):
-            self.built.append(self.k)
-            return build(p, previous)
-        node.changes.build = counted
+        def counted(p, replaces):
+            where = ('parameter call' if self._started is None else
+                     'between samples' if self._sent is not None else 'sample path')
+            self.builds.append((self.k, where))
+            return build(p, replaces)
+
+        def sent(msg):
+            self._sent = time.perf_counter()
+            publish(msg)
+
+        def switching(t, running=True):
+            what = before(t, running)
+            if what is not None:
+                self.switched.append(self.k)
+            return what
+        changes.build, node.pub_cmd.publish, changes.before = counted, sent, switching
 
     def step(self, t, q, dq, q_m1, dq_m1, q_m2, dq_m2):
         node = self.node
         if self.k == self.change_at:
+            started = time.perf_counter()
             results = node.set_parameters(self.change)
+            self.set_call_s = time.perf_counter() - started
             refused = [r.reason for r in results if not r.successful]
             if refused:
                 raise SystemExit(f'param_change_cost: the change was refused: {refused}')
@@ -69,10 +93,13 @@ class NodeInTheLoop:
         links = wire.joint_state(ns, node.joints, q, dq, np.zeros_like(q))
         motors = wire.joint_state(ns, node.motors, np.concatenate((q_m1, q_m2)),
                                   np.concatenate((dq_m1, dq_m2)), np.zeros(2 * q.size))
-        started = time.perf_counter()
+        self._started, self._sent = time.perf_counter(), None
         node.on_links(links)
         node.on_motors(motors)
-        self.times.append(time.perf_counter() - started)
+        done = time.perf_counter()
+        self.command_s.append(self._sent - self._started)
+        self.callback_s.append(done - self._started)
+        self._started = None
         self.k += 1
         command = node._last[1]
         return SimpleNamespace(u_m=(np.asarray(command.u_m1, float),
@@ -83,6 +110,10 @@ def figures(times_s) -> str:
     us = 1e6 * np.asarray(times_s)
     return (f'p50 {np.percentile(us, 50):7.0f} us, p99 {np.percentile(us, 99):7.0f} us, '
             f'max {us.max():7.0f} us ({us.size} samples)')
+
+
+def span(samples: list[int]) -> str:
+    return f'{len(samples)}, at {samples[0]}..{samples[-1]}' if samples else 'none'
 
 
 def main(argv=None) -> int:
@@ -111,13 +142,16 @@ def main(argv=None) -> int:
               f'{len(node.joints)} joint(s), rate {p["rate_hz"]:g} Hz (period '
               f'{1e6 / p["rate_hz"]:.0f} us), {os.cpu_count()} cores, the node in-process on '
               f'the offline plant; change {", ".join(items)} at sample {loop.change_at}')
-        times, k = loop.times, loop.change_at
-        builds = [i for i in loop.built if i >= k]
-        print(f'  before the change  {figures(times[10:k])}')
-        print(f'  after the change   {figures(times[k:])}')
-        print(f'  samples that built a law: {len(builds)}, at {builds[0]}..{builds[-1]}: '
-              f'{figures([times[i] for i in builds])}' if builds
-              else '  samples that built a law: none')
+        k, cmd, whole = loop.change_at, loop.command_s, loop.callback_s
+        print(f'  command out, before the change       {figures(cmd[10:k])}')
+        print(f'  command out, after the change        {figures(cmd[k:])}')
+        print(f'  command out, samples of a change     {figures([cmd[i] for i in loop.switched])}'
+              f' (a change or a ramp step in use: {span(loop.switched)})')
+        print(f'  whole callback, after the change     {figures(whole[k:])}')
+        print(f'  the parameter call (set_parameters)  {1e6 * loop.set_call_s:7.0f} us')
+        for where in ('parameter call', 'between samples', 'sample path'):
+            at = [i for i, w in loop.builds if w == where]
+            print(f'  law builds, {where + ":":17s}{span(at)}')
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

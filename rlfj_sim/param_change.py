@@ -68,7 +68,9 @@ class SwitchingLaw:
             self.changes.stage({**self.cp, **self.schedule.pop(0)[1]})
         self.changes.before(t, running=self.samples > 0)
         self.samples += 1
-        return self.changes.after(t, states, self.law.step(t, *states))
+        out = self.changes.after(t, states, self.law.step(t, *states))
+        self.changes.prepare()          # as the node, after the sample
+        return out
 
 
 def run_with_change(pp: Mapping, cp: Mapping, t_change: float, change: Mapping | None = None,

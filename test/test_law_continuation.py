@@ -10,7 +10,9 @@ from rlfj_control.core.config import node_params
 from rlfj_control.core.law import ModelDerivativeLaw, make_law
 from rlfj_control.core.params import ParameterError
 from rlfj_control.core.transfer import CommandFade, ModelRamp, fade_weight, parameter_steps
-from rlfj_sim.param_change import main, parse_change, run_with_change
+from rlfj_sim.offline import lockstep
+from rlfj_sim.param_change import SwitchingLaw, main, parse_change, run_with_change
+from rlfj_sim.plant import Plant
 
 from conftest import CONFIG
 
@@ -218,6 +220,55 @@ def test_model_ramp_steps_and_where_it_applies():
     assert ModelRamp.between(robust, {**robust, 'link_mass_kg': [1.5]}) is None
     assert ModelRamp.between(tuned, {**tuned, 'k_L': 3.0}) is None          # gains: faded
     assert ModelRamp.between(tuned, {**new, 'model_change_ramp_s': 0.0}) is None
+
+
+def _prepared_run(config: str, change: dict, prepare: bool, plant: dict | None = None):
+    """(commands, e_L, the law at the end, the samples whose law step came after a law build)
+    of a run of the offline loop with ``change`` at T_CHANGE under SwitchingLaw, its laws built
+    between samples (LawChanges.prepare, as the node does) or, ``prepare`` False, at the
+    sample of each change."""
+    pp = {**node_params(CONFIG / config, 'plant'), 'duration_s': 2.3, **(plant or {})}
+    switching = SwitchingLaw(node_params(CONFIG / config, 'controller'), T_CHANGE, change)
+    changes, built, on_path = switching.changes, [], []
+    build, before = changes.build, changes.before
+    changes.build = lambda p, replaces: built.append(1) or build(p, replaces)
+    if not prepare:
+        changes.prepare = lambda: False
+
+    def counted(t, running=True):
+        n = len(built)
+        what = before(t, running)
+        if len(built) > n:
+            on_path.append(t)
+        return what
+    changes.before = counted
+    u, e = [], []
+
+    def observe(k, plant, out):
+        u.append((out.u_m[0][0], out.u_m[1][0]))
+        e.append(out.e_L[0])
+    lockstep(Plant.from_params(pp), switching, int(round(pp['duration_s'] * 1000)), observe)
+    return np.array(u), np.array(e), switching.law, on_path
+
+
+@pytest.mark.parametrize('config, change, plant', [
+    ('tuned.yaml', {'link_mass_kg': [1.02], 'k_L': 3.0}, None),     # a ramp of 100 steps
+    ('robust.yaml', {'link_mass_kg': [1.05]}, {'link_length_m': [1.3]})])   # a measured length
+def test_a_law_built_between_samples_is_the_law_built_at_the_change(config, change, plant):
+    """The node builds a change's law between samples (at the parameter call, and a ramp's
+    next step after a sample's command is out): the sample of the change only continues the
+    run and fades. The run is bitwise the one with every law built at its change; no build
+    runs before a law step; and robust.yaml's law, rebuilt on the link length it measured at
+    the second sample, is rebuilt on it when the change's law is built ahead."""
+    u, e, law, on_path = _prepared_run(config, change, True, plant)
+    u_at, e_at, law_at, on_path_at = _prepared_run(config, change, False, plant)
+    assert np.array_equal(u, u_at) and np.array_equal(e, e_at)
+    steps = 31 if config == 'tuned.yaml' else 1      # the ramp's steps at 2.00, 2.01 .. 2.30 s
+    assert on_path == [] and len(on_path_at) == steps
+    mass = 1.0 + (change['link_mass_kg'][0] - 1.0) * (0.31 if config == 'tuned.yaml' else 1)
+    assert law.params['link_mass_kg'] == [pytest.approx(mass)] and law.continues_run
+    if plant:
+        assert law.identified_length_m == law_at.identified_length_m == pytest.approx(1.3, 1e-3)
 
 
 def test_a_gain_step_is_faded_out():

@@ -204,15 +204,19 @@ def test_controller_sends_a_model_change_in_steps(tuned_controller):
 
 
 def test_the_change_cost_benchmark_counts_the_ramp_s_builds():
-    """benchmarks/param_change_cost.py, 60 samples: the change at sample 30 builds a law at
-    30, 40 and 50 (the ramp's steps 10 ms apart) and prints the three figure lines."""
+    """benchmarks/param_change_cost.py, 60 samples: the change at sample 30 comes into use at
+    30, 40 and 50 (the ramp's steps 10 ms apart); its first law is built in the parameter
+    call, the next ones after the commands of samples 30, 40 and 50, none on the sample path."""
     done = subprocess.run([sys.executable, str(CONFIG.parent / 'benchmarks' /
                                                'param_change_cost.py'), '--samples', '60'],
                           capture_output=True, text=True, env=child_env(), timeout=120)
     assert done.returncode == 0, done.stderr
     out = done.stdout
-    assert 'before the change' in out and 'after the change' in out, out
-    assert 'samples that built a law: 3, at 30..50' in out, out
+    assert 'command out, before the change' in out and 'whole callback' in out, out
+    assert 'a change or a ramp step in use: 3, at 30..50' in out, out
+    assert 'law builds, parameter call:  1, at 30..30' in out, out
+    assert 'law builds, between samples: 3, at 30..50' in out, out
+    assert 'law builds, sample path:     none' in out, out
 
 
 def test_schedule_entries():

@@ -936,16 +936,18 @@ class BaselineLaw(_CommandLimit):
             nan, nan))
 
 
-def make_law(p: Mapping, gains: Gains | None = None, previous=None):
+def build_law(p: Mapping, gains: Gains | None = None, replaces=None):
     """The law object the parameters select: 'law' x 'derivative_mode' (params.CONTROLLER_PARAMS).
 
     'robust' + 'zero': :class:`RobustLaw` (the paper's Section V shortcut, unchanged);
     'robust' + 'model' or 'corrected': :class:`ModelDerivativeLaw`; 'pd_gravity':
     :class:`BaselineLaw`. ``gains`` (a batch, say) replaces the gains and epsilons of ``p``
     (robust law only); 'command_limit_Nm' clips the commands (:class:`_CommandLimit`).
-    ``previous``: the law this one replaces on a running loop (a run-time parameter change);
-    a ModelDerivativeLaw continues its run (:meth:`ModelDerivativeLaw.continue_from`). The
-    other laws keep nothing between samples.
+    ``replaces``: the law this one is to replace on a running loop (a run-time parameter
+    change), of which only a link length it measured (identify_link_length) is taken: the law
+    is built on it now, as :func:`continue_run` would do at the change. The run itself (the
+    start-up reference, the integral) is taken over by :func:`continue_run`, which is cheap,
+    so a change's law can be built between samples (core/transfer.py).
     """
     if p['law'] == 'pd_gravity':
         if gains is not None:
@@ -953,11 +955,28 @@ def make_law(p: Mapping, gains: Gains | None = None, previous=None):
         law = BaselineLaw.from_params(p)
     elif p['derivative_mode'] in ('model', 'corrected'):
         law = ModelDerivativeLaw.from_params(p, gains)
-        if previous is not None:
-            law.continue_from(previous)
+        length = getattr(replaces, 'identified_length_m', None)
+        if length is not None and law.length_plans is not None:
+            law._rebuild(length, law.length_plans)              # stays measured
     else:
         law = RobustLaw.from_params(p, gains)
     limit = np.asarray(p['command_limit_Nm'], float)
     if np.any(limit > 0.0):
         law.command_limit = limit
+    return law
+
+
+def continue_run(law, previous) -> bool:
+    """``law`` continues the run of ``previous``, the law it replaces on a running loop
+    (:meth:`ModelDerivativeLaw.continue_from`); the other laws keep nothing between samples.
+    Returns whether the run continues."""
+    return isinstance(law, ModelDerivativeLaw) and law.continue_from(previous)
+
+
+def make_law(p: Mapping, gains: Gains | None = None, previous=None):
+    """:func:`build_law` (``p``, ``gains``) continuing the run of ``previous`` where given (the
+    law it replaces on a running loop: :func:`continue_run`)."""
+    law = build_law(p, gains, replaces=previous)
+    if previous is not None:
+        continue_run(law, previous)
     return law

@@ -32,7 +32,16 @@ mass by 2 %: u_m 48.8 N m away from the run without it; a gear ratio by 2 %: tra
 ``MODEL_RAMP_STEP_S`` over ``model_change_ramp_s``, and :class:`LawChanges` applies the
 changes, ramps and fades of a running law, for the controller node and the offline tools alike.
 'corrected' mode measures its model's error (the residual of the measured acceleration) and
-takes a change at once: one build there costs 11 ms, against 0.5 ms in 'model' mode.
+takes a change at once.
+
+A law build (0.4 ms in 'model' mode, 2.4 ms in 'corrected' with robust.yaml's 'snap' start-up)
+does not fit beside the law's step in a 1 ms sample, and a ramp builds one every 10 ms. So the
+law of a change is built between samples: at the parameter call that stages it, and for a
+ramp's next step after a sample's command is out (:meth:`LawChanges.prepare`). The sample of
+the change then only continues the run (:func:`~.law.continue_run`), steps the old law once
+more for the step to fade, and fades. Built at the sample instead, tuned.yaml's ramp-step
+samples took p50 879 us, max 2053 us to their command; built between samples, p50 224 us, max
+406 us (``python benchmarks/param_change_cost.py``).
 """
 from __future__ import annotations
 
@@ -41,7 +50,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .law import LawOutput, make_law
+from .law import LawOutput, build_law, continue_run
 from .params import CONTROLLER_PARAMS, MODEL_PARAMS, ParameterError, check_value
 
 _SPECS = {s.name: s for s in CONTROLLER_PARAMS}
@@ -185,35 +194,70 @@ class ModelRamp:
 
 
 class LawChanges:
-    """The run-time parameter changes of a running law, as the controller node applies them
-    between two samples: :meth:`stage` a validated parameter set; :meth:`before` the next
-    step builds the law of the staged set (or of a ramp's next step, :class:`ModelRamp`)
-    continuing the run of the last (``make_law(..., previous=)``), and starts the fade of its
-    step (:class:`CommandFade`, superposed on any still running); :meth:`after` the step adds
-    the faded steps. ``params``, ``law``: the set and the law in use. ``build(p, previous)``
-    makes the law (default :func:`make_law`; the node's also re-configures itself); ``carry``
-    False: a new law does not continue the run (a comparison)."""
+    """The run-time parameter changes of a running law, as the controller node applies them:
+    :meth:`stage` a validated parameter set between two samples; :meth:`before` the next step
+    takes it into use (or a ramp's next step, :class:`ModelRamp`): its law continues the run of
+    the last (:func:`~.law.continue_run`), and the fade of its step starts
+    (:class:`CommandFade`, superposed on any still running); :meth:`after` the step adds the
+    faded steps. ``params``, ``law``: the set and the law in use.
+
+    The law of a set is built between samples where it can be: :meth:`prepare` (after a
+    sample's command is out, and at :meth:`stage`) builds the law of the set the next
+    :meth:`before` will take, so the sample of a change only continues the run, steps the old
+    law once more (for the step to fade) and fades; where it has not (a ramp's step skipped
+    by sparse samples), :meth:`before` builds it. A build costs 0.4 ms in 'model' mode
+    (tuned.yaml) and 2.4 ms in 'corrected' mode (robust.yaml), against a 1 ms period
+    (``benchmarks/param_change_cost.py``). ``build(p, replaces)`` makes the law of ``p`` for a
+    change of the law ``replaces`` (default :func:`~.law.build_law`); ``carry`` False: a new
+    law does not continue the run (a comparison)."""
 
     def __init__(self, params: Mapping, law, build: Callable | None = None,
                  carry: bool = True):
         self.params, self.law = params, law
-        self.build = build or (lambda p, previous: make_law(p, previous=previous))
+        self.build = build or (lambda p, replaces: build_law(p, replaces=replaces))
         self.carry = carry
-        self.staged = None
-        self.ramp = None
+        self.staged = None          # the set to take into use at the next before()
+        self._staged_ramp = None    # its ramp from params, should the loop run (ModelRamp)
+        self.ramp = None            # the ramp in use
         self.fade = None
+        self._ready = None          # (parameter set, its law built by prepare)
 
     def stage(self, params: Mapping) -> None:
-        """A validated run-time change, taken into use at the next :meth:`before`."""
+        """A validated run-time change, taken into use at the next :meth:`before`; its law
+        (or its ramp's first step's) is built now (:meth:`prepare`)."""
         self.staged = params
+        self._staged_ramp = ModelRamp.between(self.params, params)
+        self.prepare()
+
+    def _next_set(self) -> Mapping | None:
+        """The parameter set the next :meth:`before` of a running loop takes into use, or
+        None: the staged one (its ramp's first step), else a running ramp's next step."""
+        if self.staged is not None:
+            ramp = self._staged_ramp
+            return self.staged if ramp is None else ramp.sets[0]
+        if self.ramp is not None and not self.ramp.done:
+            return self.ramp.sets[self.ramp.next]
+        return None
+
+    def prepare(self) -> bool:
+        """Between samples: build the law of the set the next :meth:`before` takes into use
+        (not yet continuing the run: that is done at the change). Returns whether it built."""
+        p = self._next_set()
+        if p is None or (self._ready is not None and self._ready[0] is p):
+            return False
+        self._ready = (p, self.build(p, self.law if self.carry else None))
+        return True
 
     def restart(self) -> None:
         """A new run (a new time base): the law of the newest parameters (a running ramp's
-        last step) built afresh, nothing faded; a staged change stays staged."""
+        last step) built afresh, nothing faded; a staged change stays staged (its ramp from
+        the newest parameters)."""
         if self.ramp is not None:
             self.params, self.ramp = self.ramp.sets[-1], None
-        self.fade = None
+        self.fade = self._ready = None
         self.law = self.build(self.params, None)
+        if self.staged is not None:
+            self.stage(self.staged)
 
     def before(self, t: float, running: bool = True) -> str | None:
         """At the sample t [s], before the law's step: 'change' if a staged change came into
@@ -221,8 +265,8 @@ class LawChanges:
         answered yet): a change comes at once, with nothing to fade."""
         p, what = None, None
         if self.staged is not None:
-            new, self.staged = self.staged, None
-            self.ramp = ModelRamp.between(self.params, new) if running else None
+            new, self.ramp = self.staged, (self._staged_ramp if running else None)
+            self.staged = self._staged_ramp = None
             p, what = (new if self.ramp is None else self.ramp.due(t)), 'change'
         elif self.ramp is not None:
             p, what = self.ramp.due(t), 'ramp'
@@ -230,9 +274,12 @@ class LawChanges:
             self.ramp = None
         if p is None:
             return None
-        old = self.law
-        self.law = self.build(p, old if self.carry else None)
-        self.params = p
+        old, ready, self._ready = self.law, self._ready, None
+        replaces = old if self.carry else None
+        law = ready[1] if ready is not None and ready[0] is p else self.build(p, replaces)
+        if replaces is not None:
+            continue_run(law, replaces)
+        self.law, self.params = law, p
         if running and p['change_fade_s'] > 0.0:
             self.fade = CommandFade(old, p['change_fade_s'], self.law.command_limit, self.fade)
         return what

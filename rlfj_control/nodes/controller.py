@@ -11,7 +11,9 @@ integral of e_L and the measured acceleration carry over, ModelDerivativeLaw.con
 so changing a gain does not start the loop anew; a change of law, derivative mode or joints
 starts a new start-up from that sample, as does a new time base. The step that the new
 parameters make in the commands at that sample fades out over ``change_fade_s``
-(rlfj_control.core.transfer: bumpless transfer).
+(rlfj_control.core.transfer: bumpless transfer). The new law is built between samples, in the
+parameter call (and a model ramp's next step after a sample's command is out), so the sample
+of the change does not carry the build.
 
 Supervision (logic in rlfj_control.core.supervision): a state message with a non-finite value,
 an array of the wrong length, unknown names, or a stamp that is stale (older than the last
@@ -72,8 +74,8 @@ class ControllerNode(Node):
         super().__init__('controller')
         self.watchdog: Watchdog | None = None
         self.configure(declare_parameters(self, CONTROLLER_PARAMS, on_change=self.stage))
-        # run-time changes: staged, built before the next sample, faded, model ramps
-        self.changes = LawChanges(self.params, self.law, build=self._build)
+        # run-time changes: staged and built between samples, taken at the next, faded, ramped
+        self.changes = LawChanges(self.params, self.law)
         self.gate = StampGate()
         self.rejections = Rejections()
         self._logged_at: dict[str, float] = {}     # last log of each rejection reason
@@ -105,14 +107,14 @@ class ControllerNode(Node):
             f"law {p['law']} ({p['derivative_mode']} derivatives), joints {self.joints}, "
             f"k_L {p['k_L']}, k_eta {p['k_eta']}, k_pi {p['k_pi']}, alpha {p['alpha_per_s']} 1/s")
 
-    def configure(self, p: dict[str, Any], previous=None) -> None:
-        """Take the parameters ``p`` into use; ``previous``: the law of a running loop whose
-        run the new law continues (a run-time change, :func:`make_law`)."""
+    def configure(self, p: dict[str, Any], law=None) -> None:
+        """Take the parameters ``p`` into use, with ``law``, their law (None: made here, a new
+        run), which a run-time change has made continue the run of the last (LawChanges)."""
         self.params = p
         self.joints = list(p['joints'])
         self.motors = wire.motor_names(self.joints)
-        self.law = make_law(p, previous=previous)
-        if previous is None or not getattr(self.law, 'continues_run', False):
+        self.law = make_law(p) if law is None else law
+        if not getattr(self.law, 'continues_run', False):
             self._failures_logged = set()   # (actuator, joint) logged as not delivering
         self.law_time = LatencyHistogram(bin_s=1e-6, max_s=0.01)   # one step of this law [s]
         if self.watchdog is None:
@@ -124,13 +126,9 @@ class ControllerNode(Node):
             self._watchdog_timer = self.create_timer(self.watchdog.poll_period_s,
                                                      self.check_watchdog)
 
-    def _build(self, p: dict[str, Any], previous) -> Any:
-        """The law of ``p`` for a run-time change (LawChanges), the node configured for it."""
-        self.configure(p, previous=previous)
-        return self.law
-
     def stage(self, p: dict[str, Any]) -> None:
-        """A validated run-time change: applied before the next sample."""
+        """A validated run-time change: its law built now, between samples, and taken into
+        use before the next sample (LawChanges)."""
         self.changes.stage(p)
 
     # --- input ---------------------------------------------------------------------------
@@ -218,11 +216,14 @@ class ControllerNode(Node):
             return
         if self._rebase:                  # a new time base: the law starts afresh
             self.changes.restart()
+            self.configure(self.changes.params, self.changes.law)
             self._rebase = False
             self.new_time_bases += 1
             self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
                                    'after the watchdog tripped (a restarted plant?)')
         changed = self.changes.before(from_ns(ns), running=self.samples > 0)
+        if changed is not None:
+            self.configure(self.changes.params, self.changes.law)
         if changed == 'change':          # the run continues (start-up, integral)
             restart = (isinstance(self.law, ModelDerivativeLaw) and not self.law.continues_run
                        and self.samples > 0)
@@ -268,6 +269,7 @@ class ControllerNode(Node):
         if first:
             self.note_source()
         self.source_gone = False
+        self.changes.prepare()        # the law of a ramp's next step, now the command is out
 
     # --- watchdog and diagnostics -------------------------------------------------------------
     def check_watchdog(self) -> None:
