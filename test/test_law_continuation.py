@@ -67,7 +67,7 @@ def test_a_model_change_in_corrected_mode_moves_the_commands_by_little(change):
 def test_a_gear_ratio_change_in_corrected_mode_recomputes_the_previous_windup():
     """The previous sample's windup z (3.5) depends on the gear ratio: carried over with the
     old one, a gear ratio 2 % off sent u_m 48.6 N m away from the run without the change and
-    e_L to 1.5e-3 rad. With it recomputed, the commands move by the model change itself (the
+    e_L to 3.6e-3 rad. With it recomputed, the commands move by the model change itself (the
     plant's gear ratio stays 1: about 3 N m)."""
     u0, e0, _ = _run('robust.yaml')
     u, e, law = _run('robust.yaml', change={'gear_ratio_1': [1.02]})
