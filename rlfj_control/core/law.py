@@ -603,8 +603,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if (type(previous) is not type(self) or previous.n != self.n
                 or previous.corrected != self.corrected):
             return False
-        if previous.identified_length_m is not None and self.length_plans is not None:
-            self._rebuild(previous.identified_length_m, self.length_plans)  # stays measured
+        self.keep_length(previous)
         for name in self.RUNNING_STATE:
             setattr(self, name, getattr(previous, name))
         if self.corrected and self._prev is not None:     # the previous sample by this law
@@ -619,6 +618,14 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self.shares.take_state(previous.shares)
         self.continues_run = True
         return True
+
+    def keep_length(self, previous) -> None:
+        """A link length that ``previous`` (a law this one replaces, or None) measured and was
+        rebuilt on (identify_link_length) stays measured: this law, if it identifies too, is
+        rebuilt on it (:meth:`_rebuild`) instead of measuring again."""
+        length = getattr(previous, 'identified_length_m', None)
+        if length is not None and self.length_plans is not None:
+            self._rebuild(length, self.length_plans)
 
     def _kernel_args(self) -> tuple:
         links, n = self.links, self.n
@@ -955,9 +962,7 @@ def build_law(p: Mapping, gains: Gains | None = None, replaces=None):
         law = BaselineLaw.from_params(p)
     elif p['derivative_mode'] in ('model', 'corrected'):
         law = ModelDerivativeLaw.from_params(p, gains)
-        length = getattr(replaces, 'identified_length_m', None)
-        if length is not None and law.length_plans is not None:
-            law._rebuild(length, law.length_plans)              # stays measured
+        law.keep_length(replaces)
     else:
         law = RobustLaw.from_params(p, gains)
     limit = np.asarray(p['command_limit_Nm'], float)
