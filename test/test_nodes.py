@@ -201,6 +201,7 @@ def test_controller_sends_a_model_change_in_steps(tuned_controller):
     assert masses[10] == pytest.approx(1.01) and masses[500] == pytest.approx(1.255)
     assert masses[-1] == 1.5 and node.changes.ramp is None
     assert len(set(masses)) == 100
+    assert node.law_time.count == 1008       # the law's step timed over the whole ramp
 
 
 def test_the_change_cost_benchmark_counts_the_ramp_s_builds():

@@ -222,9 +222,8 @@ class ControllerNode(Node):
             self.get_logger().warn(f'new time base: stamps restarted at {wire.seconds_text(ns)} '
                                    'after the watchdog tripped (a restarted plant?)')
         changed = self.changes.before(from_ns(ns), running=self.samples > 0)
-        if changed is not None:
-            self.configure(self.changes.params, self.changes.law)
         if changed == 'change':          # the run continues (start-up, integral)
+            self.configure(self.changes.params, self.changes.law)
             restart = (isinstance(self.law, ModelDerivativeLaw) and not self.law.continues_run
                        and self.samples > 0)
             ramp = self.changes.ramp
@@ -233,8 +232,10 @@ class ControllerNode(Node):
                 if restart else '') + (
                 f'; the model in {len(ramp.sets)} steps over '
                 f"{self.params['model_change_ramp_s']:g} s" if ramp is not None else ''))
-        elif changed == 'ramp' and self.changes.ramp is None:
-            self.get_logger().info('the model change is complete: the law has its last step')
+        elif changed == 'ramp':          # the change's law, its model a step on: timed on
+            self.params, self.law = self.changes.params, self.changes.law
+            if self.changes.ramp is None:
+                self.get_logger().info('the model change is complete: the law has its last step')
         q, dq = links
         started = time.perf_counter()
         out = self.law.step(from_ns(ns), q, dq, *motors)
