@@ -7,7 +7,7 @@ import pytest
 from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.length_id import LengthPlans, fall_length
-from rlfj_control.core.law import make_law
+from rlfj_control.core.law import build_law, continue_run, make_law
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
 from rlfj_control.core.startup import SnapPlan
 from rlfj_sim.batch import gain_row, gains_of_rows, simulate_batch
@@ -83,6 +83,40 @@ def test_a_parameter_change_after_the_measurement_keeps_the_measured_length():
     assert changed.nominal.links.length[0] == law.identified_length_m
     assert changed.gains.k_L == 4.0
     np.testing.assert_array_equal(changed.plan.snap, law.plan.snap)
+
+
+def _continued(law_of_change, seconds=0.3):
+    """u_m of a 1.4 m plant's run whose law is replaced at 0.1 s by ``law_of_change(law)``
+    (it continues the run), and that law."""
+    plant, law, _ = setup(dict(PP, link_length_m=[1.4], duration_s=0.1), CP)
+    lockstep(plant, law, 100, lambda *a: None)
+    new = law_of_change(law)
+    u = []
+    lockstep(plant, new, int(round(seconds * 1000)), lambda k, p, out: u.append(np.array(out.u_m)))
+    return np.array(u), new
+
+
+def test_a_change_builds_on_the_measured_length_at_once_the_law_a_rebuild_would_make():
+    """build_law(p, replaces=law) builds the change's law on the link length law measured in
+    one build (at the parameter call, core/transfer.py); it is the law that one built on the
+    config's length becomes when it continues the run and rebuilds on that length
+    (continue_from), bitwise over the next 0.3 s."""
+    p = dict(CP, k_L=4.0)
+    at_once = build_law(p, replaces=_first_samples(dict(PP, link_length_m=[1.4]), CP))
+    assert at_once.length_plans is None and at_once.identified_length_m is not None
+    assert at_once.nominal.links.length[0] == at_once.identified_length_m
+    unmeasured = build_law(p)
+    assert unmeasured.nominal.links.length[0] == 1.0 and unmeasured.length_plans is not None
+
+    def rebuilt_at_the_change(law):
+        new = build_law(p)
+        continue_run(new, law)
+        return new
+    u, direct = _continued(lambda law: make_law(p, previous=law))
+    u_rebuilt, rebuilt = _continued(rebuilt_at_the_change)
+    assert direct.identified_length_m == rebuilt.identified_length_m == pytest.approx(1.4, 1e-4)
+    assert direct.continues_run and rebuilt.continues_run
+    assert np.array_equal(u, u_rebuilt)
 
 
 def test_identification_serves_a_heavy_corner_that_the_config_alone_does_not():

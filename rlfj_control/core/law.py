@@ -23,7 +23,7 @@ import numpy as np
 from . import bounds as bnd
 from .actuator_check import ActuatorCheck
 from .anti_windup import ModelRecoveryAntiWindup, command_pair, recovery_model
-from .length_id import LengthPlans, fall_length
+from .length_id import LengthPlans, fall_length, kept_length
 from .model import model_from_params, trig
 from . import law_kernel as kernel
 from .shares import ShareSchedule
@@ -534,9 +534,16 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
-    def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'ModelDerivativeLaw':
+    def from_params(cls, p: Mapping, gains: Gains | None = None,
+                    length_m: float | None = None) -> 'ModelDerivativeLaw':
         """Build from a validated controller parameter set; ``gains`` (e.g. a batch) replaces
-        the gains and epsilons of ``p``."""
+        the gains and epsilons of ``p``. ``length_m``: a link length measured in the run
+        (identify_link_length): the law is the one :meth:`_rebuild` makes on it, built so at
+        once."""
+        if length_m is not None:
+            law = cls.from_params(LengthPlans.from_params(p).params_at(p, length_m), gains)
+            law.params, law.identified_length_m = p, length_m
+            return law
         law = cls._from_params(p, gains)
         law.corrected = p['derivative_mode'] == 'corrected'
         law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
@@ -621,11 +628,12 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
 
     def keep_length(self, previous) -> None:
         """A link length that ``previous`` (a law this one replaces, or None) measured and was
-        rebuilt on (identify_link_length) stays measured: this law, if it identifies too, is
-        rebuilt on it (:meth:`_rebuild`) instead of measuring again."""
-        length = getattr(previous, 'identified_length_m', None)
-        if length is not None and self.length_plans is not None:
-            self._rebuild(length, self.length_plans)
+        rebuilt on stays measured (:func:`.length_id.kept_length`): this law, if it has not
+        been built on it (:func:`build_law` builds on it at once), is rebuilt on it
+        (:meth:`_rebuild`) instead of measuring again."""
+        length = kept_length(self.params, previous) if self.length_plans is not None else None
+        if length is not None:
+            self._rebuild(length)
 
     def _kernel_args(self) -> tuple:
         links, n = self.links, self.n
@@ -810,22 +818,20 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                                 f'plans by length [{plans.lengths[0]:g}, {plans.lengths[-1]:g}] '
                                 'm; the config stays')
             return False
-        self._rebuild(L, plans)             # measured_length_m goes with the run
+        self._rebuild(L)                    # measured_length_m goes with the run
         self.length_note = (f'link length {L:.5g} m measured from the first fall; model, bounds '
                             'and start-up plan rebuilt on it')
         return True
 
-    def _rebuild(self, length: float, plans: LengthPlans) -> None:
+    def _rebuild(self, length: float) -> None:
         """This law becomes the one of its parameters with the link length ``length`` and the
-        start-up plan of ``plans`` at it, continuing the run (:meth:`continue_from`). The same
-        object, so the node and the simulators keep their reference to it."""
-        p = dict(self.params, link_length_m=[length], startup_snap=plans.snap(length),
-                 identify_link_length=False)
-        new = type(self).from_params(p, self.gains)
+        start-up plan of its plans by length at it (:meth:`from_params` with ``length_m``),
+        continuing the run (:meth:`continue_from`). The same object, so the node and the
+        simulators keep their reference to it."""
+        new = type(self).from_params(self.params, self.gains, length_m=length)
         new.continue_from(self)
-        new.continues_run, new.params = self.continues_run, self.params
+        new.continues_run = self.continues_run
         new.command_limit = self.command_limit
-        new.identified_length_m = length
         self.__dict__ = new.__dict__
 
     def _kernel_step(self, t: float, X: np.ndarray, shape: tuple) -> tuple:
@@ -952,7 +958,8 @@ def build_law(p: Mapping, gains: Gains | None = None, replaces=None):
     (robust law only); 'command_limit_Nm' clips the commands (:class:`_CommandLimit`).
     ``replaces``: the law this one is to replace on a running loop (a run-time parameter
     change), of which only a link length it measured (identify_link_length) is taken: the law
-    is built on it now, as :func:`continue_run` would do at the change. The run itself (the
+    is built on it at once (one build, not one on the config's length and then a rebuild), as
+    :func:`continue_run` would rebuild it at the change. The run itself (the
     start-up reference, the integral) is taken over by :func:`continue_run`, which is cheap,
     so a change's law can be built between samples (core/transfer.py).
     """
@@ -961,8 +968,7 @@ def build_law(p: Mapping, gains: Gains | None = None, replaces=None):
             raise ValueError("gains and epsilons apply to law 'robust', not 'pd_gravity'")
         law = BaselineLaw.from_params(p)
     elif p['derivative_mode'] in ('model', 'corrected'):
-        law = ModelDerivativeLaw.from_params(p, gains)
-        law.keep_length(replaces)
+        law = ModelDerivativeLaw.from_params(p, gains, length_m=kept_length(p, replaces))
     else:
         law = RobustLaw.from_params(p, gains)
     limit = np.asarray(p['command_limit_Nm'], float)

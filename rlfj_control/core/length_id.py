@@ -89,3 +89,22 @@ class LengthPlans:
     def snap(self, length: float) -> list[float]:
         """The profile at ``length`` (within the table), interpolated linearly in the length."""
         return [float(np.interp(length, self.lengths, col)) for col in self.snaps.T]
+
+    def params_at(self, p: dict, length: float) -> dict:
+        """The controller parameter set ``p`` on the measured ``length`` [m] (within the table):
+        its link length and the start-up plan at it (:meth:`snap`), nothing left to measure."""
+        return dict(p, link_length_m=[length], startup_snap=self.snap(length),
+                    identify_link_length=False)
+
+
+def kept_length(p, previous) -> float | None:
+    """The link length [m] a law of the parameter set ``p`` is built on when it replaces
+    ``previous`` on a running loop (a run-time parameter change): the length ``previous``
+    measured and was rebuilt on, if ``p`` measures it too (identify_link_length), else None.
+    A change does not measure again: the fall is measured at the start only. A length that a
+    changed table of plans no longer covers gets the plan at the table's nearest end
+    (:meth:`LengthPlans.snap`); past the start-up the plan is not used, the model on the
+    measured length is."""
+    if not p['identify_link_length']:
+        return None
+    return getattr(previous, 'identified_length_m', None)
