@@ -125,6 +125,33 @@ def test_length_plan_serves_its_length_and_knows_it():
             main(['--by-length', bad])
 
 
+def test_known_plan_is_made_over_the_box_with_those_parameters_known():
+    """startup_plan --known: the plan over the box with the link mass and length known (m, L
+    x 1.5; the 64 corners of the other six, 10 knots) ends at rest and serves those corners
+    as the plan with the length alone known serves them: the mass moves neither the initial
+    error acceleration a0 (the fall, g / L) nor the torque of the light corners, which are in
+    no excess, so what a measured mass could add is in the model, not in the plan. --known
+    takes the names of the uncertain parameters only."""
+    from rlfj_control.tuning.startup_plan import Problem, design_plants, known_plan, main
+    pp = node_params(CONFIG / 'robust.yaml', 'plant')
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    heavy = {'link_mass_kg': [1.5], 'link_length_m': [1.5]}
+    both = known_plan(pp, cp, heavy, 0, 101, 10, 44.0, 30.0, 0.01)
+    length = known_plan(pp, cp, {'link_length_m': [1.5]}, 0, 101, 10, 44.0, 30.0, 0.01)
+    SnapPlan(both)
+    rest = [k for k in cp['uncertain_parameters'] if k not in heavy]
+    heavy_pp, heavy_cp = dict(pp, **heavy), dict(cp, **heavy, uncertain_parameters=rest)
+    corners = design_plants(heavy_pp, Box.from_params(heavy_cp), 0, 101)
+    assert len(corners) == 64 and all(c['link_mass_kg'] == [1.5] for c in corners)
+    peaks = [np.abs(Problem(heavy_pp, heavy_cp, corners, len(s)).torques(
+        np.asarray(s))[0]).max(axis=(1, 2)) for s in (both, length)]
+    np.testing.assert_allclose(peaks[0], peaks[1], rtol=1e-6)
+    assert 0 < np.sum(peaks[0] <= 50.0) < 64
+    with pytest.raises(SystemExit, match=r"--known takes names of \['link_mass_kg'.*got "
+                                         r"\['gear_ratio_1'\]"):
+        main(['--known', 'gear_ratio_1'])
+
+
 def test_own_plan_keeps_the_tail_where_no_torque_is_in_excess():
     """The design's steps are taken for the tail first: on a light link (corner+-+----+, L x0.5,
     whose torque stays below the target from the start) the plan made for it alone holds

@@ -2,7 +2,7 @@
 
     python -m rlfj_control.tuning.startup_plan [--config config/robust.yaml] [--knots 40]
            [--limit-Nm 44] [--late-limit-Nm 30] [--tail-rad 0.01] [--plants 100] [--seed 101]
-           [--compare | --oracle | --by-length L1,L2,...]
+           [--compare | --oracle | --by-length L1,L2,... | --known NAME,...]
 
 What the plan must do (rlfj_control.core.startup): the plant starts at zero windup, falling; the
 law tracks q_d' = q_d - e_s, and along q_d' the rotor torques are fixed by the plant (inverse
@@ -272,19 +272,26 @@ def _own_plan_run(job) -> tuple:
     return name, peak, both, fail
 
 
+def failing_plants(pp: dict, cp: dict) -> list[tuple[str, dict]]:
+    """(name, plant) of check_issue3's plants (seed 3 and the corners) on which the config
+    misses a robustness figure (the batch simulator, 2 processes)."""
+    from rlfj_sim.check_issue3 import acceptance_plants, batch_pairs, meets_figures
+    plants = acceptance_plants(pp, Box.from_params(cp))
+    failing = {r[0] for r in batch_pairs(pp, cp, plants, 2) if not meets_figures(r[1], r[2])}
+    return [(name, p) for name, p, _ in plants if name in failing]
+
+
 def oracle(pp: dict, cp: dict, args) -> None:
     """Would a start-up made for the plant rescue the plants the config fails? Each failing
     plant of check_issue3's set gets the plan the LP makes for it alone (the limits and tail of
     the command line); then both scenarios run under that plan, the controller keeping its
     nominal model, not measuring the length (``check_issue3 --true-model`` gives it the plant
     as its model as well)."""
-    from rlfj_sim.check_issue3 import acceptance_plants, batch_pairs, meets_figures
+    from rlfj_sim.check_issue3 import meets_figures
     from rlfj_sim.pool import ordered_map
-    plants = acceptance_plants(pp, Box.from_params(cp))
     t0 = time.perf_counter()
-    failing = [r[0] for r in batch_pairs(pp, cp, plants, 2) if not meets_figures(r[1], r[2])]
     jobs = [(name, cp, p, args.knots, args.limit_Nm, args.late_limit_Nm, args.tail_rad)
-            for name, p, _ in plants if name in failing]
+            for name, p in failing_plants(pp, cp)]
     rows = list(ordered_map(_own_plan_run, jobs, 2))
     for name, peak, both, fail in rows:
         print(f'  {name:16s} own plan peak {peak:6.1f} N m: '
@@ -297,16 +304,61 @@ def oracle(pp: dict, cp: dict, args) -> None:
           f'({time.perf_counter() - t0:.0f} s)')
 
 
-def length_plan(pp: dict, cp: dict, length: float, count: int, seed: int, knots: int,
-                limit: float, late_limit: float, tail: float) -> list:
-    """The plan the LP makes over the box's plants of one link length [m] (the box with the
-    length known, every other parameter of ``uncertain_parameters`` still uncertain): what a
-    controller that had measured the length could follow."""
-    rest = [k for k in cp['uncertain_parameters'] if k != 'link_length_m']
-    ppL = dict(pp, link_length_m=[length])
-    cpL = dict(cp, link_length_m=[length], uncertain_parameters=rest)
-    prob = Problem(ppL, cpL, design_plants(ppL, Box.from_params(cpL), count, seed), knots)
+def known_plan(pp: dict, cp: dict, known: dict, count: int, seed: int, knots: int,
+               limit: float, late_limit: float, tail: float) -> list:
+    """The plan the LP makes over the box's plants with the parameters of ``known`` (name ->
+    values) known (the box over the rest of ``uncertain_parameters``): what a controller that
+    had measured those parameters could follow."""
+    rest = [k for k in cp['uncertain_parameters'] if k not in known]
+    ppK, cpK = dict(pp, **known), dict(cp, **known, uncertain_parameters=rest)
+    prob = Problem(ppK, cpK, design_plants(ppK, Box.from_params(cpK), count, seed), knots)
     return [float(v) for v in design(prob, knots, limit, late_limit, tail, log=lambda *a: None)]
+
+
+def length_plan(pp: dict, cp: dict, length: float, *design_args, **design_kwargs) -> list:
+    """The plan over the box's plants of one link length [m] (:func:`known_plan`: ``count``,
+    ``seed``, ``knots``, ``limit``, ``late_limit``, ``tail``)."""
+    return known_plan(pp, cp, {'link_length_m': [length]}, *design_args, **design_kwargs)
+
+
+def _known_run(job) -> tuple:
+    """One plant of :func:`with_known`: both scenarios with the controller's model holding
+    the plant's ``known`` values and the plan ``snap`` made with them known."""
+    from rlfj_sim.check_issue3 import pair
+    name, cp, plant, known, snap = job
+    return (name, *pair(dict(plant), dict(cp, **known, identify_link_length=False,
+                                          startup_snap=snap)))
+
+
+def with_known(pp: dict, cp: dict, args) -> None:
+    """Would measuring the parameters of ``--known`` before the start-up's plan serve the
+    plants the config fails? Each failing plant of check_issue3's set runs with those
+    parameters known: the controller's model holds the plant's values of them, and its plan
+    is the one the LP makes over the box with them known (:func:`known_plan`, one per set of
+    values: the corners share them; as the plans by length do for the length alone)."""
+    from rlfj_sim.check_issue3 import UNCERTAIN, meets_figures
+    from rlfj_sim.pool import ordered_map
+    if not set(args.known) <= set(UNCERTAIN):
+        raise SystemExit(f'startup_plan: --known takes names of {list(UNCERTAIN)}, '
+                         f'got {args.known}')
+    t0 = time.perf_counter()
+    failing = failing_plants(pp, cp)
+    knowns = [{k: plant[k] for k in args.known} for _, plant in failing]
+    values = {repr(known): known for known in knowns}           # each set of values once
+    snaps = dict(zip(values, ordered_map(
+        partial(known_plan, pp, cp, count=args.plants, seed=args.seed, knots=args.knots,
+                limit=args.limit_Nm, late_limit=args.late_limit_Nm, tail=args.tail_rad),
+        list(values.values()), 2)))
+    rows = list(ordered_map(_known_run, [(name, cp, plant, known, snaps[repr(known)])
+                                         for (name, plant), known in zip(failing, knowns)], 2))
+    for name, both, fail in rows:
+        print(f"  {name:16s} {'meets' if meets_figures(both, fail) else 'fails'} the figures "
+              f"(both {both['max_e_1_10']:.3g}, fail {fail['max_e_4_10']:.3g} rad, last at "
+              f"the limit {max(both['last_at_limit_s'], fail['last_at_limit_s']):.3g} s)")
+    served = [r[0] for r in rows if meets_figures(r[1], r[2])]
+    print(f"{len(rows)} plants fail with the config; with {', '.join(args.known)} known "
+          f"({len(values)} plans) {len(served)} meet every figure "
+          f"({', '.join(served) or 'none'}) ({time.perf_counter() - t0:.0f} s)")
 
 
 def by_length(pp: dict, cp: dict, args) -> None:
@@ -371,8 +423,16 @@ def main(argv=None) -> int:
                          'identify_link_length for these link lengths [m] (the length_plan_* '
                          "lines), then check_issue3's plants they cover with the length measured "
                          'against the config without (about 8.5 min for 1.25,1.5)')
+    ap.add_argument('--known', type=lambda v: v.split(','), metavar='NAME,NAME,...',
+                    help="no design of the shared plan: each plant of check_issue3's set that "
+                         'the config fails runs with these parameters known (the model holds '
+                         "the plant's values, the plan is made over the box with them known; "
+                         'one plan per set of their values)')
     args = ap.parse_args(argv)
     pp, cp = load(args.config)
+    if args.known:
+        with_known(pp, cp, args)
+        return 0
     if args.by_length:
         by_length(pp, cp, args)
         return 0
