@@ -103,3 +103,22 @@ def test_a_batch_with_one_saturating_plant_equals_its_single_runs():
         assert np.max(np.abs(one.x - batch.x[:, k])) <= 1e-9
         assert np.max(np.abs(one.command - batch.command[:, k])) <= 1e-6
     assert np.max(np.abs(batch.command[:, 1])) == 50.0
+
+
+def test_a_law_built_again_on_the_same_copy_shares_its_read_only_gains_and_a_new_copy_does_not():
+    """recovery_gains is kept per (A, B, channels, dt): a gain change (alpha) builds the law
+    again on the same copy and gets the very same K, Ad, Bd; a change of the model (the link
+    mass) gets those of its own copy, equal to a fresh solve of the Riccati equation."""
+    from rlfj_control.core.anti_windup import recovery_gains
+    from rlfj_control.core.law import build_law
+    first = build_law(CP).anti_windup
+    again = build_law(dict(CP, alpha_per_s=CP['alpha_per_s'] - 1.0)).anti_windup
+    assert all(a is b for a, b in zip((first.K, first.Ad, first.Bd),
+                                      (again.K, again.Ad, again.Bd)))
+    assert not any(a.flags.writeable for a in (first.K, first.Ad, first.Bd))
+    heavier = build_law(dict(CP, link_mass_kg=[1.2])).anti_windup
+    assert not np.array_equal(heavier.K, first.K)
+    fresh = recovery_gains.__wrapped__(heavier.A.tobytes(), heavier.B.tobytes(), 1, 0b11,
+                                       heavier.dt)
+    for cached, solved in zip((heavier.K, heavier.Ad, heavier.Bd), fresh):
+        assert np.array_equal(cached, solved)

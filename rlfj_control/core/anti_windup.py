@@ -32,6 +32,8 @@ that are left (B without the failed columns).
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 
@@ -86,6 +88,36 @@ def linearised_model(model, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
+@functools.lru_cache(maxsize=32)
+def recovery_gains(A: bytes, B: bytes, n: int, delivering: int, dt: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(K (2n, 6n), Ad (6n, 6n), Bd (6n, 2n)) of the copy (A, B) (:func:`linearised_model`,
+    given as the bytes of the float64 arrays) with only the channels of the bit mask
+    ``delivering`` in B: the LQR gain of (A, B) for Q = diag(Q_LINK on q, 1), R = R_INPUT I
+    (R_FAILED I with a channel off), and the ZOH discretisation of xi' = (A - B K) xi + B delta
+    over ``dt`` [s]; all zero when a joint has no channel left (nothing can recover it: xi is
+    dropped). Read-only and kept per (A, B, channels, dt): the Riccati equation and the matrix
+    exponential are most of a law build with ``anti_windup`` (robust.yaml), and a run-time
+    change of a gain builds the law again on the same copy (core/transfer.py)."""
+    m = 6 * n
+    on = np.array([bool(delivering >> i & 1) for i in range(2 * n)])
+    if not all(on[j] or on[n + j] for j in range(n)):
+        out = (np.zeros((2 * n, m)), np.zeros((m, m)), np.zeros((m, 2 * n)))
+    else:
+        A_ = np.frombuffer(A, dtype=float).reshape(m, m)
+        B_ = np.frombuffer(B, dtype=float).reshape(m, 2 * n) * on
+        Q = np.diag(np.r_[np.full(n, Q_LINK), np.ones(5 * n)])
+        R = (R_INPUT if on.all() else R_FAILED) * np.eye(2 * n)
+        P = scipy.linalg.solve_continuous_are(A_, B_, Q, R)
+        K = np.linalg.solve(R, B_.T @ P)                            # v = K xi
+        E = scipy.linalg.expm(np.block([[A_ - B_ @ K, B_],
+                                        [np.zeros((2 * n, m + 2 * n))]]) * dt)
+        out = (K, E[:m, :m], E[:m, m:])
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 def command_pair(u_m) -> np.ndarray:
     """The command pair (u_1, u_2) as one array (2, ..., n)."""
     try:
@@ -126,23 +158,10 @@ class ModelRecoveryAntiWindup:
 
     def gains(self, delivering: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K (2n, 6n), Ad (6n, 6n), Bd (6n, 2n)) with only the channels of the bit mask
-        ``delivering`` (bit i: channel i of u_1, u_2) in B; all zero when a joint has none left
-        (nothing can recover it: xi is dropped)."""
+        ``delivering`` (bit i: channel i of u_1, u_2) in B (:func:`recovery_gains`)."""
         if delivering not in self._gains:
-            n, m = self.n, 6 * self.n
-            on = np.array([bool(delivering >> i & 1) for i in range(2 * n)])
-            if not all(on[j] or on[n + j] for j in range(n)):
-                self._gains[delivering] = (np.zeros((2 * n, m)), np.zeros((m, m)),
-                                           np.zeros((m, 2 * n)))
-            else:
-                B = self.B * on
-                Q = np.diag(np.r_[np.full(n, Q_LINK), np.ones(5 * n)])
-                R = (R_INPUT if on.all() else R_FAILED) * np.eye(2 * n)
-                P = scipy.linalg.solve_continuous_are(self.A, B, Q, R)
-                K = np.linalg.solve(R, B.T @ P)                    # v = K xi
-                E = scipy.linalg.expm(np.block([[self.A - B @ K, B],
-                                                [np.zeros((2 * n, m + 2 * n))]]) * self.dt)
-                self._gains[delivering] = (K, E[:m, :m], E[:m, m:])
+            self._gains[delivering] = recovery_gains(self.A.tobytes(), self.B.tobytes(),
+                                                     self.n, delivering, self.dt)
         return self._gains[delivering]
 
     def take_state(self, other: 'ModelRecoveryAntiWindup') -> None:

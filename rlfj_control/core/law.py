@@ -27,7 +27,7 @@ from .length_id import LengthPlans, fall_length, kept_length
 from .model import model_from_params, trig
 from . import law_kernel as kernel
 from .shares import ShareSchedule
-from .startup import SnapPlan
+from .startup import snap_plan
 from .trajectory import Sinusoid
 
 
@@ -546,7 +546,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             return law
         law = cls._from_params(p, gains)
         law.corrected = p['derivative_mode'] == 'corrected'
-        law.plan = SnapPlan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
+        law.plan = snap_plan(p['startup_snap']) if p['startup_shape'] == 'snap' else None
         law.k_I = p['k_I_L']
         law.ff_error_terms = p['feedforward_error_terms']
         law.params = p

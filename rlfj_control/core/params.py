@@ -178,8 +178,8 @@ PI_2 = math.pi / 2
 
 def _snap_ends_at_rest(values) -> None:
     """Rule of startup_snap: a plan that ends at rest (raises ParameterError otherwise)."""
-    from .startup import SnapPlan
-    SnapPlan(values)
+    from .startup import snap_plan
+    snap_plan(values)
 
 
 #: The default snap profile of startup_shape 'snap' (rlfj_control.tuning.startup_plan on
@@ -212,13 +212,13 @@ LENGTH_PLAN_SNAPS = (
 def _length_rows_end_at_rest(values, p) -> bool:
     """Rule of length_plan_snaps: one row of len(startup_snap) per length, each a plan that
     ends at rest."""
-    from .startup import SnapPlan
+    from .startup import snap_plan
     n, k = len(p['startup_snap']), len(p['length_plan_lengths_m'])
     if len(values) != n * k:
         return False
     try:
         for r in range(k):
-            SnapPlan(values[r * n:(r + 1) * n])
+            snap_plan(values[r * n:(r + 1) * n])
     except ParameterError:
         return False
     return True

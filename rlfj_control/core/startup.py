@@ -87,6 +87,8 @@ class SnapPlan:
                 + ', '.join(f'{v:.3g}' for v in end))
         self.snap = c + fix
         self.knots = knot_values(self.snap)                               # (N, 4)
+        for a in (self.snap, self.knots):
+            a.flags.writeable = False
 
     def __call__(self, s):
         """(E, E', E'') at normalised times s (array or float): the polynomial of the first
@@ -95,6 +97,20 @@ class SnapPlan:
         E, E1, E2, _, _ = derivatives(self.snap, self.knots, s)
         done = np.asarray(s) >= 1.0
         return (np.where(done, 0.0, E), np.where(done, 0.0, E1), np.where(done, 0.0, E2))
+
+
+def snap_plan(snap) -> SnapPlan:
+    """``SnapPlan(snap)``, kept per tuple of values (a plan is read-only): the rules of
+    startup_snap and length_plan_snaps (core/params.py) and the law's build each make the plan
+    of a parameter set, once at the start and again at every run-time parameter change
+    (core/transfer.py), and the plan's integration in Python is most of the rules' time.
+    :class:`ParameterError` as SnapPlan (an error is not kept)."""
+    return _snap_plan(tuple(float(v) for v in np.ravel(snap)))
+
+
+@functools.lru_cache(maxsize=32)
+def _snap_plan(snap: tuple) -> SnapPlan:
+    return SnapPlan(snap)
 
 
 def derivatives(snap: np.ndarray, knots: np.ndarray, s):
