@@ -95,3 +95,41 @@ def test_a_paper_law_batch_is_its_runs_one_by_one(tmp_path, smooth):
             assert np.array_equal(batch.u_m[i][k], one.u_m[i])
             assert np.array_equal(batch.eta[i][k], one.eta[i])
         assert batch.rho_pi[1][k] == one.rho_pi[1] and batch.x_norm[k] == one.x_norm
+
+
+_NO_COMPILE_AFTER_WARM_UP = '''
+from pathlib import Path
+from numba.core.registry import CPUDispatcher
+from rlfj_control.core import law_kernel as k
+from rlfj_control.core.config import node_params
+from rlfj_control.core.startup import snap_plan
+from rlfj_sim.offline import paper_failure, simulate
+k.warm_up()
+def signatures():
+    return {n: len(v.signatures) for n, v in vars(k).items() if isinstance(v, CPUDispatcher)}
+before = signatures()
+for name, length, seconds in (('robust.yaml', 1.4, 3.2), ('tuned.yaml', None, 0.1),
+                              ('two_link.yaml', None, 0.1), ('paper.yaml', None, 0.1)):
+    pp, cp = (node_params(Path('config') / name, s) for s in ('plant', 'controller'))
+    if length:
+        pp = dict(pp, link_length_m=[length])
+    simulate(dict(pp, duration_s=seconds), cp, paper_failure(pp['joints']))
+snap_plan(node_params(Path('config/robust.yaml'), 'controller')['startup_snap'])([0.5])
+after = signatures()
+print({n: (before[n], after[n]) for n in before if after[n] != before[n]})
+'''
+
+
+def test_the_laws_run_on_the_kernels_warm_up_compiles():
+    """A law's kernel arguments have the types warm_up compiles (scripts/setup.sh runs it), so
+    no node's first sample waits for numba: robust.yaml with its length measurement, start-up
+    plan, anti-windup and a failure, tuned.yaml, two_link.yaml and paper.yaml add no signature
+    to any kernel in a fresh process. (A read-only snap plan once added one to step: the
+    controller of a fresh clone stalled some 15 s at start-up and the plant resent its sample.)"""
+    import subprocess
+    import sys
+    from conftest import ROOT
+    res = subprocess.run([sys.executable, '-c', _NO_COMPILE_AFTER_WARM_UP], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == '{}', res.stdout

@@ -168,16 +168,14 @@ def test_own_plan_keeps_the_tail_where_no_torque_is_in_excess():
     assert np.abs(e_s[prob.t >= 1.0]).max() <= 0.01 + 1e-6 and peak < 44.0, peak
 
 
-def test_the_plan_of_a_parameter_set_is_kept_read_only_and_a_refused_one_is_refused_again():
-    """snap_plan: the rules and the law's build of one startup_snap share one read-only plan,
-    equal to SnapPlan's; a plan not at rest raises each time (an error is not kept)."""
+def test_the_plan_of_a_parameter_set_is_kept_and_a_refused_one_is_refused_again():
+    """snap_plan: the rules and the law's build of one startup_snap share one plan, equal to
+    SnapPlan's; a plan not at rest raises each time (an error is not kept)."""
     from rlfj_control.core.startup import snap_plan
     plan = snap_plan(list(STARTUP_SNAP))
     assert snap_plan(np.array(STARTUP_SNAP)) is plan
     fresh = SnapPlan(STARTUP_SNAP)
     assert np.array_equal(plan.snap, fresh.snap) and np.array_equal(plan.knots, fresh.knots)
-    with pytest.raises(ValueError, match='read-only'):
-        plan.snap[0] = 0.0
     bad = list(STARTUP_SNAP)
     bad[5] += 20.0
     for _ in range(2):

@@ -87,8 +87,6 @@ class SnapPlan:
                 + ', '.join(f'{v:.3g}' for v in end))
         self.snap = c + fix
         self.knots = knot_values(self.snap)                               # (N, 4)
-        for a in (self.snap, self.knots):
-            a.flags.writeable = False
 
     def __call__(self, s):
         """(E, E', E'') at normalised times s (array or float): the polynomial of the first
@@ -100,11 +98,14 @@ class SnapPlan:
 
 
 def snap_plan(snap) -> SnapPlan:
-    """``SnapPlan(snap)``, kept per tuple of values (a plan is read-only): the rules of
-    startup_snap and length_plan_snaps (core/params.py) and the law's build each make the plan
-    of a parameter set, once at the start and again at every run-time parameter change
-    (core/transfer.py), and the plan's integration in Python is most of the rules' time.
-    :class:`ParameterError` as SnapPlan (an error is not kept)."""
+    """``SnapPlan(snap)``, kept per tuple of values: the rules of startup_snap and
+    length_plan_snaps (core/params.py) and the law's build each make the plan of a parameter
+    set, once at the start and again at every run-time parameter change (core/transfer.py),
+    and the plan's integration in Python is most of the rules' time. The plan is shared: its
+    arrays are not to be written. They stay writeable because the law's kernels take them, and
+    numba types a read-only array as another type, one law_kernel.warm_up does not compile
+    (the first sample would wait some 15 s for the compiler). :class:`ParameterError` as
+    SnapPlan (an error is not kept)."""
     return _snap_plan(tuple(float(v) for v in np.ravel(snap)))
 
 
