@@ -66,6 +66,7 @@ controller:
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     anti_windup: true              # deficits at that limit drive the model-recovery anti-windup
     failure_share_s: 1.5           # a failed actuator's share of u_L (3.7) moves to the other over 1.5 s
+    load_split: torque             # springs fitted over the start-up; shares of equal torques after it
     alpha_per_s: 40.0              # r_L = alpha e_L + de_L (3.2) [1/s]
     k_L: 3.0                       # link slope S_L = (k_L gamma_2 + 2 x 0.5) / 10 = 0.61 rad per rad/s
     k_eta: [45.0, 45.0]

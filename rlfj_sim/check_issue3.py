@@ -419,16 +419,17 @@ def bound_split(cp: Mapping, plants, diverged_names, workers: int,
 
 
 def failure_split(cp: Mapping, plants, workers: int) -> tuple[str, list]:
-    """Which plants that miss the failure figure could meet it at all after the paper's equal
-    share? failure_bound's verdict for each (actuator 1 alone within the plant's limit, |e_L|
-    <= 5e-2 rad on [4, 5] s, from exact tracking with equal windups (3.7) when actuator 2
-    fails at 3 s). Returns (the line, the names shown impossible)."""
-    from rlfj_sim.failure_bound import failure_verdict
+    """Which plants that miss the failure figure could meet it at all after the config's share
+    of the load? failure_bound's verdict for each (actuator 1 alone within the plant's limit,
+    |e_L| <= 5e-2 rad on [4, 5] s, from exact tracking with equal windups (3.7), or equal
+    torques with load_split 'torque', when actuator 2 fails at 3 s). Returns (the line, the
+    names shown impossible)."""
+    from rlfj_sim.failure_bound import failure_verdict, split_text
     from rlfj_sim.verdicts import counted_verdicts
     counts, impossible, limit = counted_verdicts(partial(failure_verdict, cp=cp), plants,
                                                  workers)
     return (f'of the {len(plants)} missing the failure figure, failure_bound (actuator 1 alone '
-            f'within +/-{limit:g} N m after equal windups (3.7)): {counts}', impossible)
+            f'within +/-{limit:g} N m after {split_text(cp)}): {counts}', impossible)
 
 
 def section_two_link(rep: Report, config: Path) -> None:
@@ -503,7 +504,7 @@ def main(argv=None) -> int:
                          '(can any input within the torque limit meet the start-up figure, '
                          'and one with equal windups (3.7)?), and failure_bound\'s on each '
                          'plant that misses the failure figure (can actuator 1 alone recover '
-                         'after the equal share?); several minutes')
+                         'after the config\'s share?); several minutes')
     ap.add_argument('--no-torque-limit', action='store_true',
                     help='robust section: every plant without any torque limit (plant limit and '
                          'command clip off): does the closed loop itself stay stable on it?')

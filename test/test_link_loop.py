@@ -13,7 +13,7 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 # the inner gain and the fixed split (3.7) it had then
 EARLIER_ROBUST_GAINS = dict(k_L=5.0, alpha_per_s=25.0, k_I_L=300.0,
                             robust_slope_max=[1.0, 50.0, 50.0], k_eta=[30.0, 30.0],
-                            failure_share_s=0.0)
+                            failure_share_s=0.0, load_split='windup')
 
 
 def test_without_integral_the_bound_is_the_routh_condition():

@@ -17,7 +17,10 @@ from conftest import CONFIG
 RNG = np.random.default_rng(7)
 PP = node_params(CONFIG / 'robust.yaml', 'plant')
 #: robust.yaml without its link-length measurement (the spike was found and measured there)
-CP = dict(node_params(CONFIG / 'robust.yaml', 'controller'), identify_link_length=False)
+# the paper's split (3.7) before the failure: the spike below was measured with it (robust.yaml's
+# load_split 'torque' keeps this corner's soft actuator 1 away from the crossing: 65 N m)
+CP = dict(node_params(CONFIG / 'robust.yaml', 'controller'), identify_link_length=False,
+          load_split='windup')
 
 
 def test_the_smooth_abs_bounds_the_residual_and_its_curvature_is_one_over_root_sigma_Y():

@@ -12,7 +12,9 @@ from rlfj_sim.plant import FaultAction
 from conftest import CONFIG
 
 PP = node_params(CONFIG / 'robust.yaml', 'plant')
-CP = node_params(CONFIG / 'robust.yaml', 'controller')
+# robust.yaml with the paper's split before a failure (its load_split 'torque': test_motor_fit.py)
+CP = validate(CONTROLLER_PARAMS, dict(node_params(CONFIG / 'robust.yaml', 'controller'),
+                                      load_split='windup'))
 
 
 def test_the_actuators_left_take_the_failed_ones_share_of_the_model_torque():
@@ -63,7 +65,7 @@ def test_the_shares_do_not_need_the_anti_windup():
     """failure_share_s alone runs the law's actuator check: without anti_windup it still finds
     actuator 2 failed and actuator 1 takes the share (nominal plant, no saturation to recover
     from, so the failure figure is met as with it)."""
-    cp = validate(CONTROLLER_PARAMS, dict(CP, anti_windup=False), len(CP['joints']))
+    cp = validate(CONTROLLER_PARAMS, dict(CP, anti_windup=False))
     law, t, e, _ = run(cp, 10.0, paper_failure(PP['joints']))
     assert law.anti_windup is None and law.actuator_check.failed[:, 0].tolist() == [False, True]
     assert law.shares.at(10.0)[0][:, 0].tolist() == [2.0, 1.0]

@@ -26,7 +26,8 @@ from .anti_windup import ModelRecoveryAntiWindup, command_pair, recovery_model
 from .length_id import LengthPlans, fall_length, kept_length
 from .model import model_from_params, trig
 from . import law_kernel as kernel
-from .shares import ShareSchedule
+from .motor_fit import MotorFit
+from .shares import ShareSchedule, balanced_shares
 from .startup import snap_plan
 from .trajectory import Sinusoid
 
@@ -143,6 +144,9 @@ class _CommandLimit:
         check = getattr(self, 'actuator_check', None)
         if check is not None:
             check.resend(command_pair(u_m))
+        fit = getattr(self, 'motor_fit', None)
+        if fit is not None:
+            fit.resend(command_pair(u_m))
 
     def actuator_failures(self) -> list[tuple[int, int, float]]:
         """(actuator 1 or 2, joint index, t [s]) of each actuator the anti-windup's check
@@ -455,6 +459,11 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
       actuator): the shares s_i of eta_i = 1/2 s_i u_L - z_i (3.7) move to the actuators left
       over that time once one is found failed, and back when it delivers again
       (:mod:`.shares`); s_i = 1 (the paper's split) until then.
+    * ``load_split: torque``: the motor equations (2.2)-(2.3) fitted over the start-up
+      (:mod:`.motor_fit`) give each spring relative to the model's, and the shares then move to
+      the ones of equal torques (:func:`.shares.balanced_shares`) instead of the paper's equal
+      windups, whose torques K_bar_i z_i (4.2) follow the springs; ``split_note`` says what was
+      fitted.
 
     Shapes: one sample's states are (..., n) with any leading batch axes (none for one run);
     per-actuator quantities (..., 2, n) (actuator axis before the joint axis); gains of batch
@@ -531,6 +540,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self.actuator_check = None  # ActuatorCheck (anti_windup or failure_share_s) or None
         self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup) or None
         self.shares = None      # ShareSchedule (parameter failure_share_s) or None: s_i = 1
+        self.motor_fit = None   # MotorFit (load_split 'torque') or None
+        self.split_note = None  # what the fit gave and the shares it set (for the log)
+        self._K_rel = None      # the box's relative range of K_1, K_2 (load_split 'torque')
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
@@ -561,6 +573,10 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                 p['command_limit_Nm'], law.actuator_check)
         if p['failure_share_s'] > 0.0:
             law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
+        if p['load_split'] == 'torque':
+            law.motor_fit = MotorFit(law.nominal, p['startup_s'])
+            box = bnd.Box.from_params(p)
+            law._K_rel = np.array([box.rel('K1_Nm_per_rad'), box.rel('K2_Nm_per_rad')])
         return law
 
     @classmethod
@@ -623,6 +639,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             self.actuator_check.take_state(previous.actuator_check)
         if self.shares is not None and previous.shares is not None:
             self.shares.take_state(previous.shares)
+        if self.motor_fit is not None and previous.motor_fit is not None:
+            self.motor_fit.take_state(previous.motor_fit)
         self.continues_run = True
         return True
 
@@ -736,10 +754,30 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             aw.command(law_out)
         check = self.actuator_check
         if check is not None:                     # the command as sent, the measured x
-            check.update(t, X_measured, command_pair(law_out.u_m))
+            sent = command_pair(law_out.u_m)
+            check.update(t, X_measured, sent)
+            fit = self.motor_fit
+            if (fit is not None and self.shares.base is None
+                    and fit.update(t, X_measured, sent, check.failed)):     # equal torques
+                self._balance(fit.kappa(self.nominal, self._K_rel))
             if self.shares is not None and check.failed is not None:
                 self.shares.retarget(t, check.failed)         # from the next sample on
         return law_out
+
+    def _balance(self, kappa: np.ndarray) -> None:
+        """The shares of equal torques for the fitted springs ``kappa`` (2, ..., n) =
+        K_bar_i / K_bar_hat_i from the next sample on (load_split 'torque', core/shares.py)."""
+        base = balanced_shares(self.Kbar, kappa)
+        self.shares.set_base(base)
+        if kappa.ndim == 2:                       # one run: the note for the node's log
+            self.split_note = (
+                'springs fitted over the start-up, K_bar_i / K_bar_hat_i (actuator 1, 2): '
+                + '; '.join(f'joint {j + 1} {kappa[0, j]:.3g}, {kappa[1, j]:.3g}'
+                            for j in range(kappa.shape[1]))
+                + '; shares s_i of (3.7) for equal torques: '
+                + '; '.join(f'joint {j + 1} {base[0, j]:.3g}, {base[1, j]:.3g}'
+                            for j in range(base.shape[1]))
+                + f' (over {self.shares.duration:g} s)')
 
     def _advance(self, t: float, X: np.ndarray) -> None:
         """The state the law keeps between samples, at the sample (t, X): the integral of e_L,

@@ -406,6 +406,18 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'this time to carry its share (s_i = K_bar_hat_T / their K_bar_hat sum), and back '
               "to 1 when it delivers again (core/shares.py); 0: the paper's fixed split s_i = 1.",
               minimum=0.0),
+    ParamSpec('load_split', 'string', 'windup', '-',
+              "'model'/'corrected' mode: how the actuators of a joint share the link's load. "
+              "'windup': the paper's split (3.7), z_1 ~ z_2, so the torques K_bar_i z_i (4.2) "
+              "are in proportion to the springs (Section IV). 'torque': the motor equations "
+              '(2.2)-(2.3) fitted over the start-up (startup_s, core/motor_fit.py) give each '
+              "spring's stiffness, and the shares s_i of (3.7) then move over failure_share_s "
+              'to the ones of equal torques (core/shares.py); a failed actuator\'s share still '
+              'goes to the other.',
+              choices=('windup', 'torque'),
+              extra_rule="'torque' needs failure_share_s > 0 and startup_s > 0",
+              needs=lambda v, p: v == 'windup' or (p['failure_share_s'] > 0.0
+                                                   and p['startup_s'] > 0.0)),
     ParamSpec('change_fade_s', 'double', 0.1, 's',
               'Bumpless run-time parameter change: the step the new parameters make in u_m at '
               'the sample of the change fades out over this time (core/transfer.py); changes '

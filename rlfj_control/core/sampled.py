@@ -74,7 +74,7 @@ def _ideal_states(p: Mapping, law, samples: int = 64):
 def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
     """Per level: max rho along the trajectory, robust slope, and lambda at nominal and at the
     worst corner of the box, for the law ``p`` selects ('robust' only)."""
-    law = make_law(dict(p, startup_s=0.0))
+    law = make_law(dict(p, startup_s=0.0, load_split='windup'))   # no start-up: no fit
     nominal = model_from_params(p)
     b = bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
     g2, kTL = b.gamma_2, b.kbar_TL

@@ -1,5 +1,5 @@
 """The actuators' shares of u_L in (3.7), moved to the ones left when one fails (parameter
-``failure_share_s``).
+``failure_share_s``), and set for equal torques from the fitted springs (``load_split: torque``).
 
 The paper splits the link's windup demand equally: eta_i = 1/2 u_L - z_i (3.7), so that each
 actuator "is providing approximately its share of the desired control torque" (3.6). With
@@ -28,22 +28,47 @@ quintic over ``failure_share_s`` (zero rate and curvature at both ends): the win
 1/2 s_i u_L is then smooth, and its rate and curvature enter u_eta_i (3.15) through the
 derivative stencils of the law's kernel (law_kernel.step). A step in s_i would ask the rotor for
 a step in windup, a command far beyond the limit.
+
+Equal torques (``load_split: torque``): with s_i = 1 the torques tau_i = K_bar_i z_i (4.2) are
+in proportion to the springs (Section IV). Given kappa_i = K_bar_i / K_bar_hat_i (fitted over
+the start-up, :mod:`.motor_fit`), the shares
+
+    s_i = K_bar_hat_T / (kappa_i K_bar_hat_i sum_j 1 / kappa_j)              (balanced_shares)
+
+give kappa_i K_bar_hat_i s_i, the plant's torque per unit of 1/2 u_L, equal for both, and keep
+sum_i s_i K_bar_hat_i = K_bar_hat_T, the model's torque per unit of u_L that the corrected
+mode's incremental observer needs (with any other sum the windup loop z_i -> 1/2 s_i u_L feeds
+the measured windups back with a gain other than 1: a share of 2 kappa-weighted, tried in
+scratch, lost the link after the failure). They are the base the schedule returns to when no
+actuator of a joint is failed; a failure moves to the failover shares as above.
 """
 from __future__ import annotations
 
 import numpy as np
 
 
-def failover_shares(kbar_hat: np.ndarray, failed: np.ndarray) -> np.ndarray:
+def failover_shares(kbar_hat: np.ndarray, failed: np.ndarray,
+                    base: np.ndarray | None = None) -> np.ndarray:
     """The shares s_i (2, ..., n) for the actuators ``failed`` (2, ..., n) bool: K_bar_hat_T /
     sum of K_bar_hat_j over the delivering ones for each delivering actuator, 1 for a failed one
-    and for every actuator of a joint with none left. ``kbar_hat`` (2, n): K_bar_hat_i (2.10)."""
+    and for every actuator of a joint with none left; ``base`` (2, ..., n) or None (1) for the
+    actuators of a joint with none failed. ``kbar_hat`` (2, n): K_bar_hat_i (2.10)."""
     failed = np.asarray(failed, bool)
     K = np.asarray(kbar_hat, float).reshape((2,) + (1,) * (failed.ndim - 2) + (-1,))
     on = ~failed
     delivering = (K * on).sum(axis=0)
     left = delivering > 0.0
-    return np.where(on & left, (K[0] + K[1]) / np.where(left, delivering, 1.0), 1.0)
+    s = np.where(on & left, (K[0] + K[1]) / np.where(left, delivering, 1.0), 1.0)
+    return s if base is None else np.where(failed.any(axis=0), s, base)
+
+
+def balanced_shares(kbar_hat: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+    """The shares s_i (2, ..., n) of equal torques (module docstring) for the springs
+    ``kappa`` (2, ..., n) = K_bar_i / K_bar_hat_i; ``kbar_hat`` (2, n): K_bar_hat_i (2.10).
+    kappa = 1 gives s_i = K_bar_hat_T / (2 K_bar_hat_i): 1 for equal model springs."""
+    kappa = np.asarray(kappa, float)
+    K = np.asarray(kbar_hat, float).reshape((2,) + (1,) * (kappa.ndim - 2) + (-1,))
+    return (K[0] + K[1]) / (kappa * K * (1.0 / kappa).sum(axis=0))
 
 
 def quintic(s: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -62,8 +87,9 @@ class ShareSchedule:
     """The shares s_i of (3.7) over time, for one law (states with any batch axes).
 
     ``kbar_hat`` (2, n): the model's K_bar_hat_i; ``duration`` [s] (> 0): the time a change of
-    shares takes. Until an actuator is found failed every share is exactly 1 (``ramp`` None),
-    and the law's arithmetic is the paper's split bit for bit.
+    shares takes. Until an actuator is found failed or a base is set (:meth:`set_base`) every
+    share is exactly 1 (``ramp`` None), and the law's arithmetic is the paper's split bit for
+    bit.
     """
 
     def __init__(self, kbar_hat: np.ndarray, duration: float):
@@ -73,9 +99,16 @@ class ShareSchedule:
         self.duration = float(duration)
         self.ramp = None    # (from, to, t_0, duration) (2, ..., n) each once a share has
         #                     changed (a ramp keeps the duration [s] it started with)
+        self.base = None    # (2, ..., n): the shares of a joint with none failed, or None (1)
         self._failed = None  # the check's verdict the shares were last set for (a copy)
         self._end = np.inf  # when every ramp has ended [s]
         self._rows = None   # (batch shape, kernel_rows) once every ramp has ended
+
+    def set_base(self, base: np.ndarray) -> None:
+        """The shares ``base`` (2, ..., n) for the joints with no actuator failed from the next
+        :meth:`retarget` on (moved to over ``duration`` like a failure's)."""
+        self.base = np.asarray(base, float)
+        self._failed = None
 
     def retarget(self, t: float, failed: np.ndarray) -> None:
         """After the sample at t [s]: move toward the shares of the actuators ``failed``
@@ -83,7 +116,7 @@ class ShareSchedule:
         if self._failed is not None and np.array_equal(failed, self._failed):
             return                          # the same verdict as at the last sample
         self._failed = np.array(failed, bool)
-        target = failover_shares(self.kbar_hat, failed)
+        target = failover_shares(self.kbar_hat, failed, self.base)
         if self.ramp is None:
             if np.all(target == 1.0):
                 return
@@ -128,6 +161,7 @@ class ShareSchedule:
         return rows
 
     def take_state(self, other: 'ShareSchedule') -> None:
-        """Continue ``other``'s ramp (a run-time parameter change, law.continue_from)."""
-        self.ramp, self._failed = other.ramp, other._failed
+        """Continue ``other``'s ramp (a run-time parameter change, law.continue_from); the base
+        is the new law's to set (its model's K_bar_hat may differ)."""
+        self.ramp, self._failed = other.ramp, None
         self._end, self._rows = other._end, None

@@ -65,6 +65,7 @@ LOG_THROTTLE_S = 1.0  # rejections of one reason are logged at most this often
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'   # rmw's name for an endpoint of a node not yet known
 LAW_COST_SAMPLES = 500   # law steps timed before their cost is held against the period
 LAW_COST_SHARE = 0.5     # a p99 law step above this share of the period is warned about
+LAW_NOTES = ('length_note', 'split_note')   # what a law found in its start-up, logged once
 
 
 class ControllerNode(Node):
@@ -87,7 +88,7 @@ class ControllerNode(Node):
         self.samples = 0
         self.received = 0
         self.non_finite = 0
-        self._length_logged = None    # the law's length_note last logged
+        self._notes_logged: dict[str, str] = {}   # the law's notes (NOTES) last logged
         self._links: dict[int, tuple] = {}
         self._motors: dict[int, tuple] = {}
         self._last: tuple[int, MotorCommand, ControllerState] | None = None
@@ -248,7 +249,7 @@ class ControllerNode(Node):
             out.u_m = (np.zeros(len(self.joints)), np.zeros(len(self.joints)))
             self.law.sent(out.u_m)
         self.note_failures()
-        self.note_length()
+        self.note_law()
         cmd = MotorCommand()
         set_stamp(cmd.header.stamp, ns)
         cmd.joint_names = self.joints
@@ -363,12 +364,14 @@ class ControllerNode(Node):
                      f'{self.law.shares.duration:g} s')
         return text
 
-    def note_length(self) -> None:
-        """Log what identify_link_length found at the start-up's plan, once."""
-        note = getattr(self.law, 'length_note', None)
-        if note is not None and note != self._length_logged:
-            self._length_logged = note
-            self.get_logger().info(note)
+    def note_law(self) -> None:
+        """Log what the law found in the start-up, each once: the link length
+        (identify_link_length) and the springs' split (load_split 'torque')."""
+        for name in LAW_NOTES:
+            note = getattr(self.law, name, None)
+            if note is not None and note != self._notes_logged.get(name):
+                self._notes_logged[name] = note
+                self.get_logger().info(note)
 
     def note_failures(self) -> None:
         """Log each actuator the law's check finds failed, and each that delivers again,

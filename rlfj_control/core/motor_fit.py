@@ -1,0 +1,124 @@
+"""Each actuator's spring stiffness relative to the model's, fitted over the start-up
+(parameter ``load_split: torque``).
+
+Why: the paper splits the link's windup demand equally, z_1 ~ z_2 (3.7), (4.1), so the torques
+tau_i = K_bar_i z_i (4.2) are in proportion to the springs: "the primary and secondary
+actuators will more equally share the link load if their ... flexibility constants are
+similar" (Section IV). Over the +/-50 % box they need not be. With a soft actuator 1 and a stiff
+actuator 2 (K_1 x0.5, K_2 x1.5) actuator 2 carries 3/4 of the load, and when it fails (the
+paper's Section V scenario) actuator 1's torque has to grow 4 times while its soft spring
+winds up from about 1 to 7 rad: on the heavy links of the box that drives u_m1 to the
++/-50 N m limit (docs/design.md section 4). With equal torques it grows 2 times, as on the
+nominal plant. The law can set that split through the shares of :mod:`.shares` once it knows
+the springs' ratio, and the start-up shows it: the rotors accelerate and the windups build up
+from zero.
+
+What: the averaged motor equation of :mod:`.actuator_check` over each sample period,
+
+    u_i - T_mi = J_i a_i + B_i b_i + Gamma_i K_bar_i zbar_i                         (2.2)-(2.3)
+
+(a_i the rotor's mean acceleration over the period, b_i and zbar_i the means of its rate and
+windup (3.5)), is fitted by least squares for J_i, B_i and Gamma_i K_bar_i over the samples of
+``window_s`` from the first: a 3 x 3 normal equation per actuator, accumulated sample by
+sample (its columns scaled to unit diagonal). T_mi (5.3), bounded by T_m_bound, is the fit's
+noise. :meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i against a model's K_bar_hat,
+clipped to the box's range of K_i (1 +/- u_K); an actuator that the check took as failed within
+the window, or whose fit is singular (no motion), leaves kappa = 1 for its joint. The fit is of
+the plant, so a law built on a run-time change of the model takes it over as it is
+(:meth:`MotorFit.take_state`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .actuator_check import MAX_PERIOD_S
+
+#: largest condition number of the (column-scaled) normal matrix at which the fit is taken
+COND_MAX = 1e8
+
+
+class MotorFit:
+    """The fit of the module docstring for one law; states of any batch shape.
+
+    ``model``: the law's nominal model (its gear ratios Gamma_i give the windups); ``window_s``
+    [s] (> 0): how long after the first sample the fit takes samples.
+    """
+
+    def __init__(self, model, window_s: float):
+        if not window_s > 0.0:
+            raise ValueError(f'the fit window must be > 0 s, got {window_s!r}')
+        gamma = np.stack([np.asarray(a.gamma, float) for a in (model.act1, model.act2)])
+        self._inv_gamma = 1.0 / gamma[:, None]                        # (2, 1, n)
+        self.window_s = float(window_s)
+        self._t0 = None         # the first sample [s]
+        self._prev = None       # (t, X (6, B, n), sent (2, B, n)) of the last sample
+        self._N = None          # (2, B, n, 3, 3): the normal matrix, summed over the samples
+        self._r = None          # (2, B, n, 3): the right-hand side
+        self._failed = None     # (2, B, n) bool: taken as failed at some sample of the window
+        self._shape = None      # the batch shape (2, ..., n) of the commands
+        self.stiffness = None   # (2, B, n): Gamma_i K_bar_i fitted, nan where it could not be,
+        #                         once the window has ended
+
+    def take_state(self, other: 'MotorFit') -> None:
+        """Continue ``other``'s fit (a run-time parameter change, law.continue_from)."""
+        self._t0, self._prev, self._N, self._r = other._t0, other._prev, other._N, other._r
+        self._failed, self._shape, self.stiffness = other._failed, other._shape, other.stiffness
+
+    def resend(self, sent: np.ndarray) -> None:
+        """The command actually sent at the last sample (as ActuatorCheck.resend)."""
+        if self._prev is not None and self.stiffness is None:
+            self._prev = self._prev[:2] + (np.asarray(sent, float).reshape(self._prev[2].shape),)
+
+    def update(self, t: float, X: np.ndarray, sent: np.ndarray,
+               failed: np.ndarray | None) -> bool:
+        """Take the period that ends at the sample (t, X) (the measured states (6, ..., n)),
+        then keep ``sent`` (2, ..., n), the command held over the next one; ``failed`` (2, ...,
+        n) or None: the actuator check's verdict. Returns whether the fit is done (the window
+        has ended)."""
+        if self.stiffness is not None:
+            return True
+        self._shape, n = np.shape(sent), X.shape[-1]
+        X = np.asarray(X, float).reshape(6, -1, n)
+        prev, self._prev = self._prev, (t, X, np.asarray(sent, float).reshape(2, -1, n))
+        if self._t0 is None:
+            self._t0 = t
+            self._N = np.zeros(X.shape[1:] + (3, 3))[None].repeat(2, axis=0)
+            self._r = np.zeros(X.shape[1:] + (3,))[None].repeat(2, axis=0)
+            self._failed = np.zeros((2,) + X.shape[1:], bool)
+        if failed is not None:
+            self._failed |= np.asarray(failed, bool).reshape(self._failed.shape)
+        if prev is not None and 0.0 < t - prev[0] <= MAX_PERIOD_S:
+            self._take(prev[1], X, prev[2], 1.0 / (t - prev[0]))
+        if t - self._t0 >= self.window_s:
+            self.stiffness = self._solve()
+        return self.stiffness is not None
+
+    def _take(self, X1: np.ndarray, X: np.ndarray, u: np.ndarray, inv_dt: float) -> None:
+        w, w1 = X[3::2], X1[3::2]                                    # rotor rates (2, B, n)
+        z = X[2::2] - X[0][None] * self._inv_gamma                   # windups (3.5)
+        z1 = X1[2::2] - X1[0][None] * self._inv_gamma
+        phi = np.stack(((w - w1) * inv_dt, 0.5 * (w + w1), 0.5 * (z + z1)), axis=-1)  # (2, B, n, 3)
+        self._N += phi[..., :, None] * phi[..., None, :]
+        self._r += phi * u[..., None]
+
+    def _solve(self) -> np.ndarray:
+        """Gamma_i K_bar_i (2, B, n) from the normal equations (nan where singular or failed)."""
+        N, r = self._N, self._r
+        d = np.einsum('...ii->...i', N)
+        scale = np.where(d > 0.0, np.sqrt(d), 1.0)                   # unit diagonal
+        Ns = N / (scale[..., :, None] * scale[..., None, :])
+        ok = np.linalg.cond(Ns) < COND_MAX
+        Ns = np.where(ok[..., None, None], Ns, np.eye(3))
+        theta = np.linalg.solve(Ns, (r / scale)[..., None])[..., 0] / scale
+        return np.where(ok & ~self._failed, theta[..., 2], np.nan)
+
+    def kappa(self, model, K_rel) -> np.ndarray:
+        """K_bar_i / K_bar_hat_i (2, ..., n) of the fit against ``model``'s K_bar_hat, each within
+        1 +/- ``K_rel`` (2,) (the box's range of K_1, K_2); 1 for both actuators of a joint where
+        either could not be fitted. Requires the fit done."""
+        acts = (model.act1, model.act2)
+        GK = np.stack([np.asarray(a.gamma * a.K_bar, float) for a in acts])[:, None]
+        u = np.asarray(K_rel, float).reshape(2, 1, 1)
+        kappa = np.clip(self.stiffness / GK, 1.0 - u, 1.0 + u)
+        bad = np.isnan(kappa)
+        return np.where((bad[0] | bad[1])[None], 1.0, kappa).reshape(self._shape)

@@ -1,0 +1,111 @@
+"""Equal torques from the springs fitted over the start-up (parameter load_split 'torque',
+rlfj_control/core/motor_fit.py and core/shares.py's balanced_shares), with robust.yaml."""
+import numpy as np
+import pytest
+
+from rlfj_control.core.bounds import Box
+from rlfj_control.core.config import node_params
+from rlfj_control.core.model import model_from_params
+from rlfj_control.core.motor_fit import MotorFit
+from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
+from rlfj_control.core.shares import ShareSchedule, balanced_shares
+from rlfj_sim.check_issue3 import corner_plants, scenario
+from rlfj_sim.offline import lockstep, setup
+from rlfj_sim.plant import FaultAction
+
+from conftest import CONFIG
+
+PP = node_params(CONFIG / 'robust.yaml', 'plant')
+CP = node_params(CONFIG / 'robust.yaml', 'controller')
+WINDUP = validate(CONTROLLER_PARAMS, dict(CP, load_split='windup'))
+
+
+def corner(name):
+    return next(p for n, p, _ in corner_plants(PP, Box.from_params(CP)) if n == name)
+
+
+def kappa_true(p):
+    m, nominal = model_from_params(p), model_from_params(CP)
+    return np.array([m.act1.K_bar / nominal.act1.K_bar, m.act2.K_bar / nominal.act2.K_bar])
+
+
+def test_balanced_shares_give_equal_plant_torques_and_keep_the_models_sum():
+    """kappa_i K_bar_hat_i s_i equal for both actuators; sum s_i K_bar_hat_i = K_bar_hat_T (the
+    incremental observer's loop gain 1); equal springs give the paper's split."""
+    rng = np.random.default_rng(7)
+    K = rng.uniform(5.0, 20.0, (2, 3))
+    kappa = rng.uniform(0.5, 1.5, (2, 3))
+    s = balanced_shares(K, kappa)
+    torque = kappa * K * s
+    assert np.allclose(torque[0], torque[1], rtol=1e-14)
+    assert np.allclose((s * K).sum(axis=0), K.sum(axis=0), rtol=1e-14)
+    equal = np.array([[10.0], [10.0]])
+    assert balanced_shares(equal, np.array([[0.7], [0.7]])).tolist() == [[1.0], [1.0]]
+    assert np.allclose(balanced_shares(equal, np.array([[0.5], [1.5]])), [[1.5], [0.5]])
+
+
+def test_the_base_is_returned_to_without_a_failure_and_left_for_the_failover():
+    sched = ShareSchedule(np.array([[10.0], [10.0]]), 1.0)
+    ok, failed = np.array([[False], [False]]), np.array([[False], [True]])
+    sched.retarget(0.5, ok)
+    assert sched.ramp is None                        # no base yet: the paper's split
+    sched.set_base(np.array([[1.5], [0.5]]))
+    sched.retarget(1.0, ok)
+    assert sched.at(2.0)[0][:, 0].tolist() == [1.5, 0.5]
+    sched.retarget(3.0, failed)                      # actuator 1 alone: K_bar_hat_T / K_bar_hat_1
+    assert sched.at(4.0)[0][:, 0].tolist() == [2.0, 1.0]
+    sched.retarget(5.0, ok)                          # restored: back to the base
+    assert sched.at(6.0)[0][:, 0].tolist() == [1.5, 0.5]
+
+
+@pytest.mark.parametrize('name', ['corner++-----+', 'corner-+++-+-+', 'corner+-----+-'])
+def test_the_start_up_fit_finds_each_springs_stiffness(name):
+    """Over the 1.3 s start-up of robust.yaml the fit of (2.2)-(2.3) gives K_bar_i / K_bar_hat_i
+    within 1 % on corners whose springs are 0.5 and 1.5 x the model's, either way round; the
+    shares then move to the equal-torque ones over failure_share_s."""
+    p = corner(name)
+    plant, law, _ = setup(dict(p, duration_s=3.0), CP)
+    lockstep(plant, law, 3000, lambda *a: None)
+    fit = law.motor_fit.kappa(law.nominal, law._K_rel)
+    assert np.allclose(fit, kappa_true(p), rtol=0.01), (fit, kappa_true(p))
+    s = law.shares.at(3.0)[0]
+    assert np.allclose(s, balanced_shares(law.Kbar, fit), rtol=1e-12)
+    assert np.allclose(s * kappa_true(p), s[::-1] * kappa_true(p)[::-1], rtol=0.02)
+    assert law.split_note.startswith('springs fitted over the start-up'), law.split_note
+
+
+def test_an_actuator_failed_in_the_window_leaves_its_joint_the_papers_split():
+    """Actuator 2 failing at 0.6 s, inside the fit's window: its rows would fit a rotor driven
+    by nothing, so the joint keeps kappa = 1 (s = 1 once restored) instead of a wrong split."""
+    p = corner('corner++-----+')
+    plant, law, _ = setup(dict(p, duration_s=2.0), CP)
+    plant.request_fault(FaultAction(0.6, 0, 2, True))
+    lockstep(plant, law, 2000, lambda *a: None)
+    assert law.actuator_check.failed[:, 0].tolist() == [False, True]
+    assert law.motor_fit.kappa(law.nominal, law._K_rel).tolist() == [[1.0], [1.0]]
+
+
+def test_no_motion_is_no_fit():
+    fit = MotorFit(model_from_params(CP), 0.01)
+    X = np.zeros((6, 1))
+    for k in range(12):
+        fit.update(k * 1e-3, X, np.zeros((2, 1)), None)
+    assert fit.stiffness is not None and np.isnan(fit.stiffness).all()
+    assert fit.kappa(model_from_params(CP), [0.5, 0.5]).tolist() == [[1.0], [1.0]]
+
+
+def test_equal_torques_keep_the_soft_actuator_off_the_limit_after_the_stiff_one_fails():
+    """corner++-----+ (m, L x1.5, soft K_1 x0.5, stiff K_2 x1.5): with the paper's split actuator
+    2 carries 3/4 of the load, and when it fails at 3 s u_m1 reaches the 50 N m limit (until
+    3.28 s); with equal torques it stays off it after the start-up and the failure figure holds."""
+    p = corner('corner++-----+')
+    torque = scenario(p, CP, True)
+    windup = scenario(p, WINDUP, True)
+    assert windup['last_at_limit_s'] > 3.0, windup
+    assert torque['last_at_limit_s'] < 1.0 and torque['max_e_4_10'] <= 5e-2, torque
+
+
+def test_torque_needs_the_shares_and_a_start_up():
+    for bad in ({'failure_share_s': 0.0}, {'startup_s': 0.0}):
+        with pytest.raises(ParameterError, match="'torque' needs failure_share_s > 0"):
+            validate(CONTROLLER_PARAMS, dict(CP, **bad))
