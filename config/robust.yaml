@@ -13,8 +13,11 @@
 # bounded, and once its actuator check finds an actuator failed, the other takes its share of
 # u_L (3.7) over failure_share_s = 1.5 s. identify_link_length measures the link length from
 # the first fall and rebuilds the model and the start-up plan on it (core/length_id.py).
-# check_issue3: 238 of the 276 plants meet every robustness figure (all 20 random) and none
-# diverges; the worst plant stays within 0.64 rad (both actuators) and 0.59 rad (after the
+# load_split torque fits each spring over the start-up (core/motor_fit.py) and then shares the
+# load in equal torques instead of equal windups, so that a soft actuator left after a stiff one
+# fails has to double its torque, not quadruple it (238 -> 243 plants).
+# check_issue3: 243 of the 276 plants meet every robustness figure (all 20 random) and none
+# diverges; the worst plant stays within 0.64 rad (both actuators) and 0.33 rad (after the
 # failure). Without the length measurement 231 (worst 0.48 and 0.60 rad), and without any
 # torque limit as well 268 of 276 (the largest command over [1, 10] s 869 N m; regressor_sigma
 # removed spikes of 6736 N m).

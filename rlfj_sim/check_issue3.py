@@ -234,6 +234,8 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
                                 if cp['identify_link_length'] else '') + ')')
     if cp['identify_link_length']:
         print(f'  {length_measurements(cp, plants)}')
+    if cp['load_split'] == 'torque':
+        print(f'  {spring_fits(cp, plants, workers)}')
     scales = {name: {k: np.round(v, 3).tolist() for k, v in s.items()} for name, _, s in plants}
     if verbose:
         for name, b, f in results:
@@ -267,9 +269,11 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
             splits.append(failure_split(cp, late, workers))
         for text, _ in splits:
             print(f'  {text}')
+        from rlfj_sim.failure_bound import split_text
         equal_share = sorted(set().union(*(names for _, names in splits)))
         print(f'  of the {len(failing)} failing, shown impossible for any controller: '
-              f'{len(splits[0][1])}; for any controller whose windups follow (3.7): '
+              f'{len(splits[0][1])}; for any controller whose windups follow (3.7) in the '
+              f'start-up and that shares the load by {split_text(cp)} at the failure: '
               f'{len(equal_share)} ({", ".join(equal_share) or "none"})')
     last = max(max(r[1]['last_at_limit_s'], r[2]['last_at_limit_s']) for r in results)
     rep.check('robust: last sample at the torque limit, all runs [s]', last, last < 1.0,
@@ -301,6 +305,30 @@ def length_measurements(cp: Mapping, plants) -> str:
     return (f'link length measured at the second sample on {len(errors)} of {len(plants)} '
             f'plants, relative error at most {max(errors, default=math.nan):.2g}; the law '
             f'rebuilt on it on {rebuilt} (the lengths its plans cover)')
+
+
+def _spring_fit_error(p: Mapping, cp: Mapping) -> float:
+    """load_split 'torque': the largest relative error of the law's fitted K_bar_i /
+    K_bar_hat_i against the plant's, after a run of its start-up (both actuators)."""
+    from rlfj_sim.offline import lockstep, setup
+    plant, law, _ = setup(p, cp)
+    lockstep(plant, law, int(round(cp['startup_s'] / plant.dt)) + 1, lambda *a: None)
+    true = model_from_params(p)
+    ratio = np.stack([true.act1.K_bar / law.nominal.act1.K_bar,
+                      true.act2.K_bar / law.nominal.act2.K_bar])
+    return float(np.max(np.abs(law.motor_fit.kappa(law.nominal, law._K_rel) / ratio - 1.0)))
+
+
+def spring_fits(cp: Mapping, plants, workers: int) -> str:
+    """load_split 'torque': how well the start-up's fit (core/motor_fit.py) finds each
+    plant's springs (single runs of the start-up)."""
+    from rlfj_sim.pool import ordered_map
+    errors = list(ordered_map(partial(_spring_fit_error, cp=cp), [p for _, p, _ in plants],
+                              workers))
+    worst = int(np.argmax(errors))
+    return (f'springs fitted over the start-up (load_split torque) on {len(plants)} plants: '
+            f'K_bar_i / K_bar_hat_i within {errors[worst]:.2g} relative of the plant\'s '
+            f'(largest on {plants[worst][0]})')
 
 
 def meets_figures(both: Mapping, fail: Mapping) -> bool:
