@@ -38,9 +38,10 @@ the start-up, :mod:`.motor_fit`), the shares
 give kappa_i K_bar_hat_i s_i, the plant's torque per unit of 1/2 u_L, equal for both, and keep
 sum_i s_i K_bar_hat_i = K_bar_hat_T, the model's torque per unit of u_L that the corrected
 mode's incremental observer needs (with any other sum the windup loop z_i -> 1/2 s_i u_L feeds
-the measured windups back with a gain other than 1: a share of 2 kappa-weighted, tried in
-scratch, lost the link after the failure). They are the base the schedule returns to when no
-actuator of a joint is failed; a failure moves to the failover shares as above.
+the measured windups back with a gain other than 1: failover shares made from the plant's
+springs, K_bar_T / K_bar_1 = 4 for a soft actuator 1 left, lost the link in scratch runs). They
+are the base the schedule returns to when no actuator of a joint is failed; a failure moves to
+the failover shares as above.
 """
 from __future__ import annotations
 
