@@ -164,8 +164,8 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     """config/robust.yaml (its link-length measurement, anti-windup and actuator check run
     inside the controller node) on a plant with a 1.4 m link, 4 s with actuator 2 failing at
     3 s: the ROS lockstep run equals the offline run, the controller logs the length it
-    measured, and logs, once, that actuator 2 does not deliver, at the time the offline check
-    finds it (within 0.1 s of the failure)."""
+    measured and the springs it fitted (load_split torque), and logs, once, that actuator 2
+    does not deliver, at the time the offline check finds it (within 0.1 s of the failure)."""
     folder = tmp_path_factory.mktemp('robust')
     params = shortened('robust.yaml', 4.0, folder)
     text = params.read_text()
@@ -186,6 +186,7 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     assert found[:2] == (2, 0) and 3.0 < found[2] <= 3.1
     assert pp['link_length_m'] == [1.4] and law.identified_length_m == pytest.approx(1.4, 1e-4)
     assert log.count(law.length_note) == 1, log[-5000:]
+    assert law.split_note is not None and log.count(law.split_note) == 1, log[-5000:]
     diagnostics = last_diagnostics(folder / 'bag', 'controller')
     assert float(diagnostics['measured_link_length_m']) == pytest.approx(
         law.measured_length_m, 1e-4)
