@@ -33,8 +33,9 @@ import numpy as np
 
 from .actuator_check import MAX_PERIOD_S
 
-#: largest condition number of the (column-scaled) normal matrix at which the fit is taken
-COND_MAX = 1e8
+#: smallest determinant of the normal matrix scaled to unit diagonal (so within [0, 1]) at which
+#: the fit is taken: near 0 its columns (rotor acceleration, rate, windup) are near collinear
+DET_MIN = 1e-12
 
 
 class MotorFit:
@@ -107,7 +108,7 @@ class MotorFit:
         d = np.einsum('...ii->...i', N)
         scale = np.where(d > 0.0, np.sqrt(d), 1.0)                   # unit diagonal
         Ns = N / (scale[..., :, None] * scale[..., None, :])
-        ok = np.linalg.cond(Ns) < COND_MAX
+        ok = np.linalg.det(Ns) > DET_MIN   # an LU, not cond's SVD (its first call ~20 ms)
         Ns = np.where(ok[..., None, None], Ns, np.eye(3))
         theta = np.linalg.solve(Ns, (r / scale)[..., None])[..., 0] / scale
         return np.where(ok & ~self._failed, theta[..., 2], np.nan)
