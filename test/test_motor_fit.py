@@ -5,6 +5,7 @@ import pytest
 
 from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
+from rlfj_control.core.law import make_law
 from rlfj_control.core.model import model_from_params
 from rlfj_control.core.motor_fit import MotorFit
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
@@ -109,3 +110,17 @@ def test_torque_needs_the_shares_and_a_start_up():
     for bad in ({'failure_share_s': 0.0}, {'startup_s': 0.0}):
         with pytest.raises(ParameterError, match="'torque' needs failure_share_s > 0"):
             validate(CONTROLLER_PARAMS, dict(CP, **bad))
+
+
+def test_a_law_that_continues_the_run_keeps_its_own_copy_of_the_fit():
+    """A run-time change in the fit's window: the new law takes the sums over, and the old law's
+    one more step for the fade (core/transfer.py) does not add to them."""
+    plant, old, _ = setup(dict(corner('corner++-----+'), duration_s=1.0), CP)
+    lockstep(plant, old, 500, lambda *a: None)
+    new = make_law(CP)
+    assert new.continue_from(old)
+    before = new.motor_fit._N.copy()
+    plant.step(np.zeros(1), np.zeros(1))                 # the next sample
+    old.step(plant.t, *plant.blocks())
+    assert np.array_equal(new.motor_fit._N, before)
+    assert not np.array_equal(old.motor_fit._N, before)

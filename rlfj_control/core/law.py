@@ -564,9 +564,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         law.params = p
         if p['identify_link_length']:
             law.length_plans = LengthPlans.from_params(p)
+        box = bnd.Box.from_params(p)
         if p['anti_windup'] or p['failure_share_s'] > 0.0:    # both need to know who delivers
-            law.actuator_check = ActuatorCheck(law.nominal, bnd.Box.from_params(p),
-                                               p['T_m_bound_Nm'])
+            law.actuator_check = ActuatorCheck(law.nominal, box, p['T_m_bound_Nm'])
         if p['anti_windup']:
             law.anti_windup = ModelRecoveryAntiWindup(
                 recovery_model(p), law.trajectory(0.0)[0], 1.0 / p['rate_hz'],
@@ -575,7 +575,6 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
         if p['load_split'] == 'torque':
             law.motor_fit = MotorFit(law.nominal, p['startup_s'])
-            box = bnd.Box.from_params(p)
             law._K_rel = np.array([box.rel('K1_Nm_per_rad'), box.rel('K2_Nm_per_rad')])
         return law
 

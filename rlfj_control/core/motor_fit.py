@@ -61,9 +61,13 @@ class MotorFit:
         #                         once the window has ended
 
     def take_state(self, other: 'MotorFit') -> None:
-        """Continue ``other``'s fit (a run-time parameter change, law.continue_from)."""
-        self._t0, self._prev, self._N, self._r = other._t0, other._prev, other._N, other._r
-        self._failed, self._shape, self.stiffness = other._failed, other._shape, other.stiffness
+        """Continue ``other``'s fit (a run-time parameter change, law.continue_from). Its sums are
+        copied: the law it replaces steps once more for the fade (core/transfer.py), and adds
+        that period to its own."""
+        copy = (lambda a: None if a is None else a.copy())
+        self._t0, self._prev, self._shape = other._t0, other._prev, other._shape
+        self._N, self._r, self._failed = copy(other._N), copy(other._r), copy(other._failed)
+        self.stiffness = other.stiffness
 
     def resend(self, sent: np.ndarray) -> None:
         """The command actually sent at the last sample (as ActuatorCheck.resend)."""
