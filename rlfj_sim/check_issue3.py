@@ -307,28 +307,38 @@ def length_measurements(cp: Mapping, plants) -> str:
             f'rebuilt on it on {rebuilt} (the lengths its plans cover)')
 
 
-def _spring_fit_error(p: Mapping, cp: Mapping) -> float:
-    """load_split 'torque': the largest relative error of the law's fitted K_bar_i /
-    K_bar_hat_i against the plant's, after a run of its start-up (both actuators)."""
+def _spring_fit_error(p: Mapping, cp: Mapping) -> tuple[float, float, float, bool]:
+    """load_split 'torque': after a run of the start-up (both actuators), the largest relative
+    error of the law's fitted K_bar_i / K_bar_hat_i against the plant's, the largest ratio of an
+    error to its bound (core/motor_fit.py), the largest bound relative to the fitted spring,
+    and whether every fit was taken."""
     from rlfj_sim.offline import lockstep, setup
     plant, law, _ = setup(p, cp)
     lockstep(plant, law, int(round(cp['startup_s'] / plant.dt)) + 1, lambda *a: None)
     true = model_from_params(p)
-    ratio = np.stack([true.act1.K_bar / law.nominal.act1.K_bar,
+    truth = np.stack([true.act1.K_bar / law.nominal.act1.K_bar,
                       true.act2.K_bar / law.nominal.act2.K_bar])
-    return float(np.max(np.abs(law.motor_fit.kappa(law.nominal, law._K_rel) / ratio - 1.0)))
+    fit = law.motor_fit
+    ratio, bound = fit.relative(law.nominal)
+    return (float(np.max(np.abs(fit.kappa(law.nominal, law._K_rel) / truth - 1.0))),
+            float(np.max(np.abs(ratio - truth) / bound)), float(np.max(bound / ratio)),
+            not fit.not_taken(law.nominal, law._K_rel).any())
 
 
 def spring_fits(cp: Mapping, plants, workers: int) -> str:
     """load_split 'torque': how well the start-up's fit (core/motor_fit.py) finds each
-    plant's springs (single runs of the start-up)."""
+    plant's springs, and how its error compares with the bound it gives (single runs of the
+    start-up)."""
     from rlfj_sim.pool import ordered_map
-    errors = list(ordered_map(partial(_spring_fit_error, cp=cp), [p for _, p, _ in plants],
-                              workers))
+    rows = list(ordered_map(partial(_spring_fit_error, cp=cp), [p for _, p, _ in plants],
+                            workers))
+    errors, to_bound, widths, taken = (np.array(c) for c in zip(*rows))
     worst = int(np.argmax(errors))
     return (f'springs fitted over the start-up (load_split torque) on {len(plants)} plants: '
             f'K_bar_i / K_bar_hat_i within {errors[worst]:.2g} relative of the plant\'s '
-            f'(largest on {plants[worst][0]})')
+            f'(largest on {plants[worst][0]}); every error at most {to_bound.max():.2g} of its '
+            f'bound, the bounds at most {widths.max():.2g} of the fitted spring; taken on '
+            f'{int(taken.sum())} of {len(plants)}')
 
 
 def meets_figures(both: Mapping, fail: Mapping) -> bool:

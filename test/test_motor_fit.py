@@ -10,8 +10,9 @@ from rlfj_control.core.model import model_from_params
 from rlfj_control.core.motor_fit import MotorFit
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
 from rlfj_control.core.shares import ShareSchedule, balanced_shares
-from rlfj_sim.check_issue3 import corner_plants, scenario
+from rlfj_sim.check_issue3 import corner_plants, random_plants, scenario
 from rlfj_sim.offline import lockstep, setup
+from rlfj_sim.param_change import SwitchingLaw
 from rlfj_sim.plant import FaultAction
 
 from conftest import CONFIG
@@ -72,7 +73,9 @@ def test_the_start_up_fit_finds_each_springs_stiffness(name):
     s = law.shares.at(3.0)[0]
     assert np.allclose(s, balanced_shares(law.Kbar, fit), rtol=1e-12)
     assert np.allclose(s * kappa_true(p), s[::-1] * kappa_true(p)[::-1], rtol=0.02)
-    assert law.split_note.startswith('springs fitted over the start-up'), law.split_note
+    assert law.split_note.startswith('springs fitted over t = 0.000 to 1.300 s'), law.split_note
+    ratio, bound = law.motor_fit.relative(law.nominal)       # the error within its bound
+    assert (np.abs(ratio - kappa_true(p)) <= bound).all() and (bound < 0.5).all(), (ratio, bound)
 
 
 def test_an_actuator_failed_in_the_window_leaves_its_joint_the_papers_split():
@@ -84,10 +87,11 @@ def test_an_actuator_failed_in_the_window_leaves_its_joint_the_papers_split():
     lockstep(plant, law, 2000, lambda *a: None)
     assert law.actuator_check.failed[:, 0].tolist() == [False, True]
     assert law.motor_fit.kappa(law.nominal, law._K_rel).tolist() == [[1.0], [1.0]]
+    assert 'not taken (actuator 2 failed within the window)' in law.split_note, law.split_note
 
 
 def test_no_motion_is_no_fit():
-    fit = MotorFit(model_from_params(CP), 0.01)
+    fit = MotorFit(model_from_params(CP), 0.01, CP['T_m_bound_Nm'])
     X = np.zeros((6, 1))
     for k in range(12):
         fit.update(k * 1e-3, X, np.zeros((2, 1)), None)
@@ -124,3 +128,21 @@ def test_a_law_that_continues_the_run_keeps_its_own_copy_of_the_fit():
     old.step(plant.t, *plant.blocks())
     assert np.array_equal(new.motor_fit._N, before)
     assert not np.array_equal(old.motor_fit._N, before)
+
+
+def test_a_fit_over_steady_tracking_says_less_than_the_box_and_is_not_taken():
+    """A run-time switch from 'windup' to 'torque' at 2 s fits over steady tracking, where the
+    rotor's acceleration and its windup move nearly in proportion: on random#00 the fit is 19
+    and 29 % off (its bound says more than the box's +/-50 %), so the joint keeps kappa = 1.
+    Taken, those springs would have moved the shares by about a quarter the wrong way."""
+    p = next(p for n, p, _ in random_plants(PP, 20, 3, Box.from_params(CP)) if n == 'random#00')
+    plant, first, _ = setup(dict(p, duration_s=3.5), WINDUP)
+    law = SwitchingLaw(WINDUP, 2.0, {'load_split': 'torque'}, first=first)
+    lockstep(plant, law, 3500, lambda *a: None)
+    law = law.law
+    ratio, bound = law.motor_fit.relative(law.nominal)
+    assert (np.abs(ratio - kappa_true(p)) > 0.1).all() and (bound > 0.5).all(), (ratio, bound)
+    assert (np.abs(ratio - kappa_true(p)) <= bound).all()
+    assert law.motor_fit.kappa(law.nominal, law._K_rel).tolist() == [[1.0], [1.0]]
+    assert law.split_note.startswith('springs fitted over t = 2.000 to 3.30'), law.split_note
+    assert 'actuator 1 has an error bound wider than the box' in law.split_note

@@ -26,7 +26,7 @@ from .anti_windup import ModelRecoveryAntiWindup, command_pair, recovery_model
 from .length_id import LengthPlans, fall_length, kept_length
 from .model import model_from_params, trig
 from . import law_kernel as kernel
-from .motor_fit import MotorFit
+from .motor_fit import NOT_TAKEN, MotorFit
 from .shares import ShareSchedule, balanced_shares
 from .startup import snap_plan
 from .trajectory import Sinusoid
@@ -574,7 +574,7 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if p['failure_share_s'] > 0.0:
             law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
         if p['load_split'] == 'torque':
-            law.motor_fit = MotorFit(law.nominal, p['startup_s'])
+            law.motor_fit = MotorFit(law.nominal, p['startup_s'], p['T_m_bound_Nm'])
             law._K_rel = np.array([box.rel('K1_Nm_per_rad'), box.rel('K2_Nm_per_rad')])
         return law
 
@@ -769,14 +769,27 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         base = balanced_shares(self.Kbar, kappa)
         self.shares.set_base(base)
         if kappa.ndim == 2:                       # one run: the note for the node's log
-            self.split_note = (
-                'springs fitted over the start-up, K_bar_i / K_bar_hat_i (actuator 1, 2): '
-                + '; '.join(f'joint {j + 1} {kappa[0, j]:.3g}, {kappa[1, j]:.3g}'
-                            for j in range(kappa.shape[1]))
-                + '; shares s_i of (3.7) for equal torques: '
-                + '; '.join(f'joint {j + 1} {base[0, j]:.3g}, {base[1, j]:.3g}'
-                            for j in range(base.shape[1]))
-                + f' (over {self.shares.duration:g} s)')
+            self.split_note = self._split_text(base)
+
+    def _split_text(self, base: np.ndarray) -> str:
+        """What the fit found for each joint of one run and the shares ``base`` (2, n) set."""
+        fit = self.motor_fit
+        why = fit.not_taken(self.nominal, self._K_rel)
+        ratio, bound = fit.relative(self.nominal)
+        joints = []
+        for j in range(base.shape[1]):
+            reasons = [f'actuator {i + 1} {NOT_TAKEN[why[i, j]]}' for i in (0, 1) if why[i, j]]
+            if reasons:
+                joints.append(f"joint {j + 1} not taken ({', '.join(reasons)}): the model's "
+                              f'springs kept, s_i {base[0, j]:.3g}, {base[1, j]:.3g}')
+                continue
+            fitted = ', '.join(f'{ratio[i, j]:.3g} +/- {bound[i, j]:.2g}' for i in (0, 1))
+            joints.append(f'joint {j + 1} K_bar_i / K_bar_hat_i {fitted}: s_i for equal '
+                          f'torques {base[0, j]:.3g}, {base[1, j]:.3g}')
+        t0, t1 = fit.window
+        return (f'springs fitted over t = {t0:.3f} to {t1:.3f} s (actuator 1, 2; +/- the bound on '
+                f'the error from T_m_bound; used clipped to the box): ' + '; '.join(joints)
+                + f' (shares over {self.shares.duration:g} s)')
 
     def _advance(self, t: float, X: np.ndarray) -> None:
         """The state the law keeps between samples, at the sample (t, X): the integral of e_L,

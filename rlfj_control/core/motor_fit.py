@@ -21,44 +21,65 @@ What: the averaged motor equation of :mod:`.actuator_check` over each sample per
 windup (3.5)), is fitted by least squares for J_i, B_i and Gamma_i K_bar_i over the samples of
 ``window_s`` from the first: a 3 x 3 normal equation per actuator, accumulated sample by
 sample (its columns scaled to unit diagonal). T_mi (5.3), bounded by T_m_bound, is the fit's
-noise. :meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i against a model's K_bar_hat,
-clipped to the box's range of K_i (1 +/- u_K); an actuator that the check took as failed within
-the window, or whose fit is singular (no motion), leaves kappa = 1 for its joint. The fit is of
-the plant, so a law built on a run-time change of the model takes it over as it is
-(:meth:`MotorFit.take_state`).
+noise, with the trapezoid averages (the check's MARGIN_NM): each period's equation is off by at
+most W = T_m_bound + MARGIN_NM. That bounds the fit's error, for any such noise: with Phi the
+k rows of the window and N = Phi^T Phi,
+
+    |theta_hat_j - theta_j| = |e_j^T N^-1 Phi^T w| <= sqrt((N^-1)_jj) ||w||_2
+                            <= sqrt((N^-1)_jj) W sqrt(k)                      (Cauchy-Schwarz)
+
+(:attr:`MotorFit.bound`, for Gamma_i K_bar_i). Over robust.yaml's start-up it is 1-32 % of the
+fitted spring on check_issue3's 276 plants, and the error is at most 0.25 of it. A window of
+steady tracking excites the rotors less (the rotor's acceleration and its windup move nearly in
+proportion): on random#00 the fit over 2-3.3 s is 19 and 29 % off, with bounds of 126 and
+213 %. :meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i against a model's K_bar_hat,
+clipped to the box's range of K_i (1 +/- u_K); it leaves kappa = 1 for both actuators of a
+joint where either was taken as failed by the check within the window, its fit is singular (no
+motion), or its bound is wider than the box (u_K K_bar_hat_i: the fit says less than the box
+does), and :meth:`MotorFit.not_taken` says which. The fit is of the plant, so a law built on a
+run-time change of the model takes it over as it is (:meth:`MotorFit.take_state`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .actuator_check import MAX_PERIOD_S
+from .actuator_check import MARGIN_NM, MAX_PERIOD_S
 
 #: smallest determinant of the normal matrix scaled to unit diagonal (so within [0, 1]) at which
 #: the fit is taken: near 0 its columns (rotor acceleration, rate, windup) are near collinear
 DET_MIN = 1e-12
+#: why :meth:`MotorFit.kappa` leaves an actuator's joint at kappa = 1 (:meth:`MotorFit.not_taken`;
+#: read after "actuator i")
+NOT_TAKEN = {1: 'failed within the window', 2: 'did not move (a singular fit)',
+             3: 'has an error bound wider than the box'}
 
 
 class MotorFit:
     """The fit of the module docstring for one law; states of any batch shape.
 
     ``model``: the law's nominal model (its gear ratios Gamma_i give the windups); ``window_s``
-    [s] (> 0): how long after the first sample the fit takes samples.
+    [s] (> 0): how long after the first sample the fit takes samples; ``T_m_bound`` [N m]: the
+    bound on the motor disturbances (the fit's noise with MARGIN_NM, for :attr:`bound`).
     """
 
-    def __init__(self, model, window_s: float):
+    def __init__(self, model, window_s: float, T_m_bound: float):
         if not window_s > 0.0:
             raise ValueError(f'the fit window must be > 0 s, got {window_s!r}')
         gamma = np.stack([np.asarray(a.gamma, float) for a in (model.act1, model.act2)])
         self._inv_gamma = 1.0 / gamma[:, None]                        # (2, 1, n)
         self.window_s = float(window_s)
+        self._noise = float(T_m_bound) + MARGIN_NM   # W: each period's equation error [N m]
         self._t0 = None         # the first sample [s]
         self._prev = None       # (t, X (6, B, n), sent (2, B, n)) of the last sample
         self._N = None          # (2, B, n, 3, 3): the normal matrix, summed over the samples
         self._r = None          # (2, B, n, 3): the right-hand side
         self._failed = None     # (2, B, n) bool: taken as failed at some sample of the window
+        self._periods = 0       # k: the sample periods taken
         self._shape = None      # the batch shape (2, ..., n) of the commands
         self.stiffness = None   # (2, B, n): Gamma_i K_bar_i fitted, nan where it could not be,
         #                         once the window has ended
+        self.bound = None       # (2, B, n): the bound on its error [N m / rad] (module doc)
+        self.window = None      # (t first, t last) [s] of the samples taken, once done
 
     def take_state(self, other: 'MotorFit') -> None:
         """Continue ``other``'s fit (a run-time parameter change, law.continue_from). Its sums are
@@ -67,7 +88,8 @@ class MotorFit:
         copy = (lambda a: None if a is None else a.copy())
         self._t0, self._prev, self._shape = other._t0, other._prev, other._shape
         self._N, self._r, self._failed = copy(other._N), copy(other._r), copy(other._failed)
-        self.stiffness = other.stiffness
+        self._periods = other._periods
+        self.stiffness, self.bound, self.window = other.stiffness, other.bound, other.window
 
     def resend(self, sent: np.ndarray) -> None:
         """The command actually sent at the last sample (as ActuatorCheck.resend)."""
@@ -94,8 +116,10 @@ class MotorFit:
             self._failed |= np.asarray(failed, bool).reshape(self._failed.shape)
         if prev is not None and 0.0 < t - prev[0] <= MAX_PERIOD_S:
             self._take(prev[1], X, prev[2], 1.0 / (t - prev[0]))
+            self._periods += 1
         if t - self._t0 >= self.window_s:
-            self.stiffness = self._solve()
+            self.stiffness, self.bound = self._solve()
+            self.window = (self._t0, t)
         return self.stiffness is not None
 
     def _take(self, X1: np.ndarray, X: np.ndarray, u: np.ndarray, inv_dt: float) -> None:
@@ -106,24 +130,48 @@ class MotorFit:
         self._N += phi[..., :, None] * phi[..., None, :]
         self._r += phi * u[..., None]
 
-    def _solve(self) -> np.ndarray:
-        """Gamma_i K_bar_i (2, B, n) from the normal equations (nan where singular or failed)."""
+    def _solve(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Gamma_i K_bar_i (2, B, n) from the normal equations, nan where singular or failed;
+        the bound on its error (2, B, n))."""
         N, r = self._N, self._r
         d = np.einsum('...ii->...i', N)
         scale = np.where(d > 0.0, np.sqrt(d), 1.0)                   # unit diagonal
         Ns = N / (scale[..., :, None] * scale[..., None, :])
         ok = np.linalg.det(Ns) > DET_MIN   # an LU, not cond's SVD (its first call ~20 ms)
         Ns = np.where(ok[..., None, None], Ns, np.eye(3))
-        theta = np.linalg.solve(Ns, (r / scale)[..., None])[..., 0] / scale
-        return np.where(ok & ~self._failed, theta[..., 2], np.nan)
+        e_K = np.zeros_like(r)
+        e_K[..., 2] = 1.0
+        sol = np.linalg.solve(Ns, np.stack((r / scale, e_K), axis=-1))  # theta, (Ns^-1) e_K
+        theta = sol[..., 0] / scale
+        bound = (np.sqrt(np.maximum(sol[..., 2, 1], 0.0)) / scale[..., 2]
+                 * self._noise * np.sqrt(self._periods))         # sqrt((N^-1)_22) W sqrt(k)
+        return np.where(ok & ~self._failed, theta[..., 2], np.nan), bound
+
+    def not_taken(self, model, K_rel) -> np.ndarray:
+        """(2, ..., n) int: 0 where an actuator's fit is taken, else the key of its reason in
+        :data:`NOT_TAKEN` (failed in the window, no motion, a bound wider than the box 1 +/-
+        ``K_rel`` (2,) around ``model``'s K_bar_hat). Requires the fit done."""
+        GK, u = _spring_box(model, K_rel)
+        why = np.where(np.isnan(self.stiffness), 2, np.where(self.bound > u * GK, 3, 0))
+        return np.where(self._failed, 1, why).reshape(self._shape)
+
+    def relative(self, model) -> tuple[np.ndarray, np.ndarray]:
+        """(the fitted K_bar_i / K_bar_hat_i, unclipped, and its error bound, each (2, ..., n))
+        against ``model``'s K_bar_hat. Requires the fit done."""
+        GK, _ = _spring_box(model, np.zeros(2))
+        return ((self.stiffness / GK).reshape(self._shape), (self.bound / GK).reshape(self._shape))
 
     def kappa(self, model, K_rel) -> np.ndarray:
         """K_bar_i / K_bar_hat_i (2, ..., n) of the fit against ``model``'s K_bar_hat, each within
         1 +/- ``K_rel`` (2,) (the box's range of K_1, K_2); 1 for both actuators of a joint where
-        either could not be fitted. Requires the fit done."""
-        acts = (model.act1, model.act2)
-        GK = np.stack([np.asarray(a.gamma * a.K_bar, float) for a in acts])[:, None]
-        u = np.asarray(K_rel, float).reshape(2, 1, 1)
-        kappa = np.clip(self.stiffness / GK, 1.0 - u, 1.0 + u)
-        bad = np.isnan(kappa)
-        return np.where((bad[0] | bad[1])[None], 1.0, kappa).reshape(self._shape)
+        the fit of either is not taken (:meth:`not_taken`). Requires the fit done."""
+        GK, u = _spring_box(model, K_rel)
+        kappa = np.clip(self.stiffness / GK, 1.0 - u, 1.0 + u).reshape(self._shape)
+        bad = self.not_taken(model, K_rel) != 0
+        return np.where((bad[0] | bad[1])[None], 1.0, kappa)
+
+
+def _spring_box(model, K_rel) -> tuple[np.ndarray, np.ndarray]:
+    """(Gamma_i K_bar_hat_i (2, 1, n) of ``model``, the box's relative range u_K (2, 1, 1))."""
+    GK = np.stack([np.asarray(a.gamma * a.K_bar, float) for a in (model.act1, model.act2)])
+    return GK[:, None], np.asarray(K_rel, float).reshape(2, 1, 1)

@@ -413,7 +413,9 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               '(2.2)-(2.3) fitted over the start-up (startup_s, core/motor_fit.py) give each '
               "spring's stiffness, and the shares s_i of (3.7) then move over failure_share_s "
               'to the ones of equal torques (core/shares.py); a failed actuator\'s share still '
-              'goes to the other.',
+              'goes to the other. A joint whose fit says less than the box (its error bound '
+              'from T_m_bound wider than u_K K_bar_hat_i), or whose actuator failed or did not '
+              "move within the window, keeps the model's springs; the log says which.",
               choices=('windup', 'torque'),
               extra_rule="'torque' needs failure_share_s > 0 and startup_s > 0",
               needs=lambda v, p: v == 'windup' or (p['failure_share_s'] > 0.0
