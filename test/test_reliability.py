@@ -401,6 +401,39 @@ def test_fault_service_double_failure_both_actuators_and_restore(tmp_path, ros_n
 
 # --- 4. crashes ------------------------------------------------------------------------------
 
+@pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
+def test_ctrl_c_of_the_controller_alone_stops_it_while_the_plant_runs_on(
+        tmp_path, ros_node, node_process, mode):
+    """A user's Ctrl-C of the controller alone (ros2 run) while the plant streams on: the
+    controller answers what its queues held (at most 2 x (20 + 1) state messages) and exits with
+    status 0, instead of following the stream for DRAIN_LIMIT_S (10 s; it took 11.6 s). What
+    is left of the exit is the wait for its readers' acknowledgements (ACK_TIMEOUT_S, 5 s at
+    most; 0.2-2.7 s measured, Fast DDS's heartbeats)."""
+    import re
+
+    from rlfj_msgs.msg import MotorCommand
+
+    from rlfj_control.nodes.common import ACK_TIMEOUT_S
+
+    node, spin = ros_node
+    config = lockstep_plant_config(tmp_path, duration_s=0.0, mode=mode, start_subscribers=1)
+    cmds = Collect(node, MotorCommand, wire.MOTOR_COMMANDS)
+    args = ['--ros-args', '--params-file', config]
+    ctl = node_process(CONTROLLER, args)
+    plant = node_process(PLANT, args)
+    wait_log(plant, 'starting at t = 0', timeout=30)
+    wait_until(lambda: len(cmds.msgs) > 300, 20, spin, '300 commands')
+    asked = time.monotonic()
+    ctl.proc.send_signal(signal.SIGINT)
+    assert ctl.wait(timeout=30) == 0, ctl.output()[-3000:]
+    took = time.monotonic() - asked
+    taken = re.search(r'stopping: took (\d+) message\(s\) already on their way \(at most 42\)',
+                      ctl.output())
+    assert taken and int(taken.group(1)) <= 42, ctl.output()[-3000:]
+    assert took < ACK_TIMEOUT_S + 3.0, f'{took:.1f} s to stop\n{ctl.output()[-3000:]}'
+    assert plant.proc.poll() is None                       # the plant ran on throughout
+
+
 def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_node,
                                                                node_process):
     from rlfj_msgs.msg import MotorCommand

@@ -170,8 +170,9 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     SIGINT and SIGTERM only ask the loop to stop (rclpy's own handlers would shut the context
     down under the node's feet): the node then still has its context, so a node with a
     ``drain_counter()`` (the recorder, the controller) keeps taking the messages already on
-    their way until none has come for DRAIN_QUIET_S, every publisher waits until its readers
-    have acknowledged what it sent, and ``close()`` runs before the node is destroyed.
+    their way until none has come for DRAIN_QUIET_S or its ``drain_budget()`` has come (its
+    queues' depth, :func:`_drain`), every publisher waits until its readers have acknowledged
+    what it sent, and ``close()`` runs before the node is destroyed.
     A ParameterError at start-up (a malformed params file included) is printed as one line
     and exits with status 2.
     """
@@ -211,7 +212,9 @@ def spin_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
             executor.spin_once(timeout_sec=timeout_s)
         status = getattr(node, 'exit_status', 0)
         if hasattr(node, 'drain_counter'):
-            _drain(executor, node)
+            taken, budget = _drain(executor, node)
+            node.get_logger().info(f'stopping: took {taken} message(s) already on their way '
+                                   f'(at most {budget})')
         for pub in node.publishers:     # what is sent reaches the readers before we exit
             pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         counted = getattr(node, 'counted_publishers', None)
@@ -298,14 +301,23 @@ DRAIN_QUIET_S = 0.3
 DRAIN_LIMIT_S = 10.0
 
 
-def _drain(executor: SingleThreadedExecutor, node: Node) -> None:
-    """Spin until no message has arrived for DRAIN_QUIET_S (at most DRAIN_LIMIT_S)."""
+def _drain(executor: SingleThreadedExecutor, node: Node) -> tuple[int, int]:
+    """Spin until no message has arrived for DRAIN_QUIET_S, at most DRAIN_LIMIT_S, and until
+    ``node.drain_budget()`` messages have come, what its queues can hold when the stop comes: the
+    messages already on their way. A source that runs on (the controller stopped alone while
+    the plant or a robot streams on) is then not followed for DRAIN_LIMIT_S: without the
+    budget a controller stopped so kept controlling for the 10 s (test_reliability.py).
+    Returns (messages taken, the budget)."""
     deadline = time.monotonic() + DRAIN_LIMIT_S
-    count, quiet_since = node.drain_counter(), time.monotonic()
-    while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
+    start = count = node.drain_counter()
+    budget = node.drain_budget()
+    quiet_since = time.monotonic()
+    while (time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S
+           and count - start < budget):
         executor.spin_once(timeout_sec=0.05)
         if node.drain_counter() != count:
             count, quiet_since = node.drain_counter(), time.monotonic()
+    return count - start, budget
 
 
 # --- /diagnostics ---------------------------------------------------------------------------

@@ -197,6 +197,11 @@ class ControllerNode(Node):
         """State messages received: after Ctrl-C the node answers what is still queued."""
         return self.received
 
+    def drain_budget(self) -> int:
+        """At most this many state messages after Ctrl-C: both state queues full, and one sample
+        in flight (lockstep)."""
+        return 2 * (CONTROL_QOS.depth + 1)
+
     def _arrived(self, store: dict, ns: int, arrays: tuple) -> None:
         self.received += 1
         store[ns] = arrays

@@ -189,6 +189,10 @@ class Recorder(Node):
         """Messages received so far: spin_node keeps spinning after Ctrl-C while it grows."""
         return sum(self.received.values())
 
+    def drain_budget(self) -> int:
+        """At most this many messages after Ctrl-C: every topic's queue full."""
+        return sum(self._sub_qos[t].depth for t in self.types)
+
     def close(self) -> None:
         """Add the topics that got no message, close the bag, print a one-line summary.
 
