@@ -401,6 +401,18 @@ def test_fault_service_double_failure_both_actuators_and_restore(tmp_path, ros_n
 
 # --- 4. crashes ------------------------------------------------------------------------------
 
+def running_loop(tmp_path, node_process, spin, mode: str, cmds: Collect):
+    """A controller and a plant of paper.yaml in ``mode``, running on (no duration), past the
+    first 300 commands that ``cmds`` (the test node's) took: (controller, plant, their args)."""
+    config = lockstep_plant_config(tmp_path, duration_s=0.0, mode=mode, start_subscribers=1)
+    args = ['--ros-args', '--params-file', config]
+    ctl = node_process(CONTROLLER, args)
+    plant = node_process(PLANT, args)
+    wait_log(plant, 'starting at t = 0', timeout=30)
+    wait_until(lambda: len(cmds.msgs) > 300, 20, spin, '300 commands')
+    return ctl, plant, args
+
+
 @pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
 def test_ctrl_c_of_the_controller_alone_stops_it_while_the_plant_runs_on(
         tmp_path, ros_node, node_process, mode):
@@ -416,13 +428,8 @@ def test_ctrl_c_of_the_controller_alone_stops_it_while_the_plant_runs_on(
     from rlfj_control.nodes.common import ACK_TIMEOUT_S
 
     node, spin = ros_node
-    config = lockstep_plant_config(tmp_path, duration_s=0.0, mode=mode, start_subscribers=1)
     cmds = Collect(node, MotorCommand, wire.MOTOR_COMMANDS)
-    args = ['--ros-args', '--params-file', config]
-    ctl = node_process(CONTROLLER, args)
-    plant = node_process(PLANT, args)
-    wait_log(plant, 'starting at t = 0', timeout=30)
-    wait_until(lambda: len(cmds.msgs) > 300, 20, spin, '300 commands')
+    ctl, plant, _ = running_loop(tmp_path, node_process, spin, mode, cmds)
     asked = time.monotonic()
     ctl.proc.send_signal(signal.SIGINT)
     assert ctl.wait(timeout=30) == 0, ctl.output()[-3000:]
@@ -439,15 +446,9 @@ def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_nod
     from rlfj_msgs.msg import MotorCommand
 
     node, spin = ros_node
-    config = lockstep_plant_config(tmp_path, duration_s=0.0, mode='realtime',
-                                   start_subscribers=1)
     mstates = Collect(node, wire.JointState, wire.MOTOR_STATES)
     cmds = Collect(node, MotorCommand, wire.MOTOR_COMMANDS)
-    args = ['--ros-args', '--params-file', config]
-    ctl = node_process(CONTROLLER, args)
-    plant = node_process(PLANT, args)
-    wait_log(plant, 'starting at t = 0', timeout=30)
-    wait_until(lambda: len(cmds.msgs) > 300, 20, spin, '300 commands')
+    ctl, plant, args = running_loop(tmp_path, node_process, spin, 'realtime', cmds)
 
     # The controller dies: the plant keeps integrating, with zero torque after its timeout.
     ctl.proc.kill()
