@@ -32,7 +32,7 @@ k rows of the window and N = Phi^T Phi,
 fitted spring on check_issue3's 276 plants, and the error is at most 0.25 of it. A window of
 steady tracking excites the rotors less (the rotor's acceleration and its windup move nearly in
 proportion): on random#00 the fit over 2-3.3 s is 19 and 29 % off, with bounds of 126 and
-213 %. :meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i against a model's K_bar_hat,
+213 % of the fitted springs (test_motor_fit.py). :meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i against a model's K_bar_hat,
 clipped to the box's range of K_i (1 +/- u_K); it leaves kappa = 1 for both actuators of a
 joint where either was taken as failed by the check within the window, its fit is singular (no
 motion), or its bound is wider than the box (u_K K_bar_hat_i: the fit says less than the box
