@@ -319,10 +319,10 @@ def _spring_fit_error(p: Mapping, cp: Mapping) -> tuple[float, float, float, boo
     truth = np.stack([true.act1.K_bar / law.nominal.act1.K_bar,
                       true.act2.K_bar / law.nominal.act2.K_bar])
     fit = law.motor_fit
-    ratio, bound = fit.relative(law.nominal)
-    return (float(np.max(np.abs(fit.kappa(law.nominal, law._K_rel) / truth - 1.0))),
+    ratio, bound = fit.relative()
+    return (float(np.max(np.abs(fit.kappa() / truth - 1.0))),
             float(np.max(np.abs(ratio - truth) / bound)), float(np.max(bound / ratio)),
-            not fit.not_taken(law.nominal, law._K_rel).any())
+            not fit.not_taken().any())
 
 
 def spring_fits(cp: Mapping, plants, workers: int) -> str:

@@ -7,7 +7,7 @@ from rlfj_control.core.bounds import Box
 from rlfj_control.core.config import node_params
 from rlfj_control.core.law import make_law
 from rlfj_control.core.model import model_from_params
-from rlfj_control.core.motor_fit import MotorFit
+from rlfj_control.core.motor_fit import MAX_WINDOWS, MotorFit
 from rlfj_control.core.params import CONTROLLER_PARAMS, ParameterError, validate
 from rlfj_control.core.shares import ShareSchedule, balanced_shares
 from rlfj_sim.check_issue3 import corner_plants, random_plants, scenario
@@ -68,13 +68,14 @@ def test_the_start_up_fit_finds_each_springs_stiffness(name):
     p = corner(name)
     plant, law, _ = setup(dict(p, duration_s=3.0), CP)
     lockstep(plant, law, 3000, lambda *a: None)
-    fit = law.motor_fit.kappa(law.nominal, law._K_rel)
+    fit = law.motor_fit.kappa()
     assert np.allclose(fit, kappa_true(p), rtol=0.01), (fit, kappa_true(p))
     s = law.shares.at(3.0)[0]
     assert np.allclose(s, balanced_shares(law.Kbar, fit), rtol=1e-12)
     assert np.allclose(s * kappa_true(p), s[::-1] * kappa_true(p)[::-1], rtol=0.02)
-    assert law.split_note.startswith('springs fitted over t = 0.000 to 1.300 s'), law.split_note
-    ratio, bound = law.motor_fit.relative(law.nominal)       # the error within its bound
+    assert law.split_note.startswith('springs fitted from t = 0.000 s'), law.split_note
+    assert 'joint 1 over 1.3 s' in law.split_note, law.split_note   # taken at the window's end
+    ratio, bound = law.motor_fit.relative()                  # the error within its bound
     assert (np.abs(ratio - kappa_true(p)) <= bound).all() and (bound < 0.5).all(), (ratio, bound)
 
 
@@ -86,17 +87,44 @@ def test_an_actuator_failed_in_the_window_leaves_its_joint_the_papers_split():
     plant.request_fault(FaultAction(0.6, 0, 2, True))
     lockstep(plant, law, 2000, lambda *a: None)
     assert law.actuator_check.failed[:, 0].tolist() == [False, True]
-    assert law.motor_fit.kappa(law.nominal, law._K_rel).tolist() == [[1.0], [1.0]]
-    assert 'not taken (actuator 2 failed within the window)' in law.split_note, law.split_note
+    assert law.motor_fit.kappa().tolist() == [[1.0], [1.0]]
+    assert 'not taken after 1.3 s (actuator 2 failed within the window)' in law.split_note, \
+        law.split_note
 
 
-def test_no_motion_is_no_fit():
-    fit = MotorFit(model_from_params(CP), 0.01, CP['T_m_bound_Nm'])
+def test_no_motion_is_no_fit_after_the_last_window():
+    """Rotors at rest: the fit goes on past its window (singular), and after MAX_WINDOWS it is
+    not taken."""
+    fit = MotorFit(model_from_params(CP), 0.01, CP['T_m_bound_Nm'], [0.5, 0.5])
     X = np.zeros((6, 1))
     for k in range(12):
         fit.update(k * 1e-3, X, np.zeros((2, 1)), None)
-    assert fit.stiffness is not None and np.isnan(fit.stiffness).all()
-    assert fit.kappa(model_from_params(CP), [0.5, 0.5]).tolist() == [[1.0], [1.0]]
+    assert not fit.done and fit.kappa().tolist() == [[1.0], [1.0]]
+    k = 12
+    while not fit.done:
+        fit.update(k * 1e-3, X, np.zeros((2, 1)), None)
+        k += 1
+    assert k - 1 == round(MAX_WINDOWS * 0.01 / 1e-3)
+    assert fit.not_taken().tolist() == [[2], [2]] and fit.kappa().tolist() == [[1.0], [1.0]]
+
+
+def test_a_fit_that_stays_wider_than_the_box_is_not_taken():
+    """Rotors that barely move (windup 1e-4 rad, against T_m_bound 0.1 N m): the fit is not
+    singular, but its bound stays far wider than the box, and after MAX_WINDOWS it is not
+    taken, with that reason."""
+    model = model_from_params(CP)
+    fit = MotorFit(model, 0.05, CP['T_m_bound_Nm'], [0.5, 0.5])
+    dt, k = 1e-3, 0
+    while not fit.done:
+        t = k * dt
+        z = 1e-4 * np.sin(7.0 * t)
+        w = 1e-4 * np.cos(3.0 * t)
+        X = np.array([[0.0], [0.0], [z], [w], [z], [w]])
+        fit.update(t, X, np.full((2, 1), 10.0 * z), None)
+        k += 1
+    assert fit.not_taken().tolist() == [[3], [3]], fit.not_taken()
+    assert (fit.relative()[1] > 0.5).all()
+    assert fit.kappa().tolist() == [[1.0], [1.0]]
 
 
 def test_equal_torques_keep_the_soft_actuator_off_the_limit_after_the_stiff_one_fails():
@@ -130,19 +158,34 @@ def test_a_law_that_continues_the_run_keeps_its_own_copy_of_the_fit():
     assert not np.array_equal(old.motor_fit._N, before)
 
 
-def test_a_fit_over_steady_tracking_says_less_than_the_box_and_is_not_taken():
+def test_a_fit_over_steady_tracking_goes_on_until_it_says_more_than_the_box():
     """A run-time switch from 'windup' to 'torque' at 2 s fits over steady tracking, where the
-    rotor's acceleration and its windup move nearly in proportion: on random#00 the fit is 19
-    and 29 % off (its bound says more than the box's +/-50 %), so the joint keeps kappa = 1.
-    Taken, those springs would have moved the shares by about a quarter the wrong way."""
+    rotor's acceleration and its windup move nearly in proportion: on random#00 the fit over
+    the first 1.3 s is 19 and 29 % off, with bounds wider than the box's +/-50 %. Taken, those
+    springs would have moved the shares by about a quarter the wrong way. The window goes on
+    until the bound is within the box; the fit then taken is within its bound of the plant's
+    springs, and the shares move to equal torques."""
     p = next(p for n, p, _ in random_plants(PP, 20, 3, Box.from_params(CP)) if n == 'random#00')
-    plant, first, _ = setup(dict(p, duration_s=3.5), WINDUP)
+    plant, first, _ = setup(dict(p, duration_s=10.0), WINDUP)
     law = SwitchingLaw(WINDUP, 2.0, {'load_split': 'torque'}, first=first)
-    lockstep(plant, law, 3500, lambda *a: None)
+    early = None
+
+    def at_the_window(k, pl, out):
+        nonlocal early
+        fit = law.law.motor_fit
+        if early is None and fit is not None and fit.t0 is not None and pl.t >= 3.3:
+            early = fit._solve()[:2]                  # what the fit had at window_s
+    lockstep(plant, law, 10000, at_the_window)
     law = law.law
-    ratio, bound = law.motor_fit.relative(law.nominal)
-    assert (np.abs(ratio - kappa_true(p)) > 0.1).all() and (bound > 0.5).all(), (ratio, bound)
-    assert (np.abs(ratio - kappa_true(p)) <= bound).all()
-    assert law.motor_fit.kappa(law.nominal, law._K_rel).tolist() == [[1.0], [1.0]]
-    assert law.split_note.startswith('springs fitted over t = 2.000 to 3.30'), law.split_note
-    assert 'actuator 1 has an error bound wider than the box' in law.split_note
+    GK = np.array([[10.0], [10.0]])
+    off = np.abs(early[0][:, 0] / GK - kappa_true(p))
+    assert (off > 0.1).all() and (early[1][:, 0] / GK > 0.5).all(), early
+    fit = law.motor_fit
+    assert fit.done and fit.not_taken().tolist() == [[0], [0]]
+    took = fit.decided_at.max() - fit.t0
+    assert 1.3 < took < 10.0 * 1.3, took
+    ratio, bound = fit.relative()
+    assert (np.abs(ratio - kappa_true(p)) <= bound).all() and (bound <= 0.5).all(), (ratio, bound)
+    assert np.allclose(law.shares.base, balanced_shares(law.Kbar, fit.kappa()), rtol=1e-12)
+    assert law.split_note.startswith('springs fitted from t = 2.000 s'), law.split_note
+    assert f'joint 1 over {took:.3g} s' in law.split_note, law.split_note

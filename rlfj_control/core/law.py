@@ -542,7 +542,6 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self.shares = None      # ShareSchedule (parameter failure_share_s) or None: s_i = 1
         self.motor_fit = None   # MotorFit (load_split 'torque') or None
         self.split_note = None  # what the fit gave and the shares it set (for the log)
-        self._K_rel = None      # the box's relative range of K_1, K_2 (load_split 'torque')
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
     @classmethod
@@ -574,8 +573,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         if p['failure_share_s'] > 0.0:
             law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
         if p['load_split'] == 'torque':
-            law.motor_fit = MotorFit(law.nominal, p['startup_s'], p['T_m_bound_Nm'])
-            law._K_rel = np.array([box.rel('K1_Nm_per_rad'), box.rel('K2_Nm_per_rad')])
+            law.motor_fit = MotorFit(law.nominal, p['startup_s'], p['T_m_bound_Nm'],
+                                     [box.rel('K1_Nm_per_rad'), box.rel('K2_Nm_per_rad')])
         return law
 
     @classmethod
@@ -756,39 +755,40 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             sent = command_pair(law_out.u_m)
             check.update(t, X_measured, sent)
             fit = self.motor_fit
-            if (fit is not None and self.shares.base is None
-                    and fit.update(t, X_measured, sent, check.failed)):     # equal torques
-                self._balance(fit.kappa(self.nominal, self._K_rel))
+            if fit is not None and fit.update(t, X_measured, sent, check.failed):
+                self._balance()                   # a verdict of the fit: equal torques
             if self.shares is not None and check.failed is not None:
                 self.shares.retarget(t, check.failed)         # from the next sample on
         return law_out
 
-    def _balance(self, kappa: np.ndarray) -> None:
-        """The shares of equal torques for the fitted springs ``kappa`` (2, ..., n) =
-        K_bar_i / K_bar_hat_i from the next sample on (load_split 'torque', core/shares.py)."""
-        base = balanced_shares(self.Kbar, kappa)
+    def _balance(self) -> None:
+        """The shares of equal torques for the springs fitted (K_bar_i / K_bar_hat_i, core/
+        motor_fit.py) on the joints whose fit has its verdict, from the next sample on
+        (load_split 'torque', core/shares.py); 1 on the others, as before any base."""
+        fit = self.motor_fit
+        base = np.where(fit.decided()[None], balanced_shares(self.Kbar, fit.kappa()), 1.0)
         self.shares.set_base(base)
-        if kappa.ndim == 2:                       # one run: the note for the node's log
+        if fit.done and base.ndim == 2:           # one run: the note for the node's log
             self.split_note = self._split_text(base)
 
     def _split_text(self, base: np.ndarray) -> str:
         """What the fit found for each joint of one run and the shares ``base`` (2, n) set."""
         fit = self.motor_fit
-        why = fit.not_taken(self.nominal, self._K_rel)
-        ratio, bound = fit.relative(self.nominal)
+        why = fit.not_taken()
+        ratio, bound = fit.relative()
         joints = []
         for j in range(base.shape[1]):
+            took = f'{np.max(fit.decided_at[:, 0, j]) - fit.t0:.3g} s'
             reasons = [f'actuator {i + 1} {NOT_TAKEN[why[i, j]]}' for i in (0, 1) if why[i, j]]
             if reasons:
-                joints.append(f"joint {j + 1} not taken ({', '.join(reasons)}): the model's "
-                              f'springs kept, s_i {base[0, j]:.3g}, {base[1, j]:.3g}')
+                joints.append(f"joint {j + 1} not taken after {took} ({', '.join(reasons)}): the "
+                              f"model's springs kept, s_i {base[0, j]:.3g}, {base[1, j]:.3g}")
                 continue
             fitted = ', '.join(f'{ratio[i, j]:.3g} +/- {bound[i, j]:.2g}' for i in (0, 1))
-            joints.append(f'joint {j + 1} K_bar_i / K_bar_hat_i {fitted}: s_i for equal '
-                          f'torques {base[0, j]:.3g}, {base[1, j]:.3g}')
-        t0, t1 = fit.window
-        return (f'springs fitted over t = {t0:.3f} to {t1:.3f} s (actuator 1, 2; +/- the bound on '
-                f'the error from T_m_bound; used clipped to the box): ' + '; '.join(joints)
+            joints.append(f'joint {j + 1} over {took}, K_bar_i / K_bar_hat_i {fitted}: s_i for '
+                          f'equal torques {base[0, j]:.3g}, {base[1, j]:.3g}')
+        return (f'springs fitted from t = {fit.t0:.3f} s (actuator 1, 2; +/- the bound on the '
+                'error from T_m_bound; used clipped to the box): ' + '; '.join(joints)
                 + f' (shares over {self.shares.duration:g} s)')
 
     def _advance(self, t: float, X: np.ndarray) -> None:

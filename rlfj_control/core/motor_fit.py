@@ -28,16 +28,20 @@ k rows of the window and N = Phi^T Phi,
     |theta_hat_j - theta_j| = |e_j^T N^-1 Phi^T w| <= sqrt((N^-1)_jj) ||w||_2
                             <= sqrt((N^-1)_jj) W sqrt(k)                      (Cauchy-Schwarz)
 
-(:attr:`MotorFit.bound`, for Gamma_i K_bar_i). Over robust.yaml's start-up it is 1-32 % of the
-fitted spring on check_issue3's 276 plants, and the error is at most 0.25 of it. A window of
-steady tracking excites the rotors less (the rotor's acceleration and its windup move nearly in
-proportion): on random#00 the fit over 2-3.3 s is 19 and 29 % off, with bounds of 126 and
-213 % of the fitted springs (test_motor_fit.py). :meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i against a model's K_bar_hat,
-clipped to the box's range of K_i (1 +/- u_K); it leaves kappa = 1 for both actuators of a
-joint where either was taken as failed by the check within the window, its fit is singular (no
-motion), or its bound is wider than the box (u_K K_bar_hat_i: the fit says less than the box
-does), and :meth:`MotorFit.not_taken` says which. The fit is of the plant, so a law built on a
-run-time change of the model takes it over as it is (:meth:`MotorFit.take_state`).
+(the bound, for Gamma_i K_bar_i). An actuator's fit is taken at the end of the window where its
+bound is within the box (u_K K_bar_hat_i: the fit says more than the box does); where it is not
+yet (or the fit is singular: no motion), the window goes on, sample by sample, until it is, for
+at most MAX_WINDOWS windows. It is not taken where the actuator check took the actuator as
+failed within the window, or at the last window. Over robust.yaml's start-up the bound is
+1-32 % of the fitted spring on check_issue3's 276 plants, every error at most 0.25 of it, and
+every fit is taken at the window's end. A window of steady tracking excites the rotors less
+(the rotor's acceleration and its windup move nearly in proportion): on random#00, the fit of a
+run-time switch at 2 s is 19 and 29 % off at 1.3 s, with bounds of 126 and 213 % of the fitted
+springs, and is taken once the longer window has narrowed it (test_motor_fit.py).
+:meth:`MotorFit.kappa` gives K_bar_i / K_bar_hat_i, clipped to the box's range of K_i
+(1 +/- u_K), for the joints whose actuators are both taken, and 1 for the others;
+:meth:`MotorFit.not_taken` says why. The fit is of the plant, so a law built on a run-time
+change of the model takes it over as it is (:meth:`MotorFit.take_state`).
 """
 from __future__ import annotations
 
@@ -52,75 +56,101 @@ DET_MIN = 1e-12
 #: read after "actuator i")
 NOT_TAKEN = {1: 'failed within the window', 2: 'did not move (a singular fit)',
              3: 'has an error bound wider than the box'}
+#: how many windows the fit goes on for at most while a bound is wider than the box
+MAX_WINDOWS = 10
+_OPEN = -1              # an actuator's verdict while its fit goes on
 
 
 class MotorFit:
     """The fit of the module docstring for one law; states of any batch shape.
 
-    ``model``: the law's nominal model (its gear ratios Gamma_i give the windups); ``window_s``
-    [s] (> 0): how long after the first sample the fit takes samples; ``T_m_bound`` [N m]: the
-    bound on the motor disturbances (the fit's noise with MARGIN_NM, for :attr:`bound`).
+    ``model``: the law's nominal model (its gear ratios Gamma_i give the windups, its
+    K_bar_hat_i the scale of the box); ``window_s`` [s] (> 0): how long after the first sample
+    the fit takes samples at least; ``T_m_bound`` [N m]: the bound on the motor disturbances
+    (the fit's noise, with MARGIN_NM); ``K_rel`` (2,): the box's relative range u_K of K_1,
+    K_2.
     """
 
-    def __init__(self, model, window_s: float, T_m_bound: float):
+    def __init__(self, model, window_s: float, T_m_bound: float, K_rel):
         if not window_s > 0.0:
             raise ValueError(f'the fit window must be > 0 s, got {window_s!r}')
-        gamma = np.stack([np.asarray(a.gamma, float) for a in (model.act1, model.act2)])
+        acts = (model.act1, model.act2)
+        gamma = np.stack([np.asarray(a.gamma, float) for a in acts])
         self._inv_gamma = 1.0 / gamma[:, None]                        # (2, 1, n)
+        self._GK = np.stack([np.asarray(a.gamma * a.K_bar, float) for a in acts])[:, None]
+        self._u = np.asarray(K_rel, float).reshape(2, 1, 1)
         self.window_s = float(window_s)
         self._noise = float(T_m_bound) + MARGIN_NM   # W: each period's equation error [N m]
-        self._t0 = None         # the first sample [s]
+        self.t0 = None          # the first sample [s]
         self._prev = None       # (t, X (6, B, n), sent (2, B, n)) of the last sample
         self._N = None          # (2, B, n, 3, 3): the normal matrix, summed over the samples
         self._r = None          # (2, B, n, 3): the right-hand side
-        self._failed = None     # (2, B, n) bool: taken as failed at some sample of the window
         self._periods = 0       # k: the sample periods taken
         self._shape = None      # the batch shape (2, ..., n) of the commands
-        self.stiffness = None   # (2, B, n): Gamma_i K_bar_i fitted, nan where it could not be,
-        #                         once the window has ended
+        self.why = None         # (2, B, n) int: _OPEN while the fit goes on, then 0 (taken) or
+        #                         a key of NOT_TAKEN
+        self.stiffness = None   # (2, B, n): Gamma_i K_bar_i fitted, where decided (else nan)
         self.bound = None       # (2, B, n): the bound on its error [N m / rad] (module doc)
-        self.window = None      # (t first, t last) [s] of the samples taken, once done
+        self.decided_at = None  # (2, B, n): when each verdict came [s] (nan while open)
+        self.done = False       # every verdict in
 
     def take_state(self, other: 'MotorFit') -> None:
-        """Continue ``other``'s fit (a run-time parameter change, law.continue_from). Its sums are
-        copied: the law it replaces steps once more for the fade (core/transfer.py), and adds
+        """Continue ``other``'s fit (a run-time parameter change, law.continue_from). Its arrays
+        are copied: the law it replaces steps once more for the fade (core/transfer.py), and adds
         that period to its own."""
         copy = (lambda a: None if a is None else a.copy())
-        self._t0, self._prev, self._shape = other._t0, other._prev, other._shape
-        self._N, self._r, self._failed = copy(other._N), copy(other._r), copy(other._failed)
-        self._periods = other._periods
-        self.stiffness, self.bound, self.window = other.stiffness, other.bound, other.window
+        self.t0, self._prev, self._shape = other.t0, other._prev, other._shape
+        self._N, self._r, self._periods = copy(other._N), copy(other._r), other._periods
+        self.why, self.stiffness, self.bound = copy(other.why), copy(other.stiffness), \
+            copy(other.bound)
+        self.decided_at, self.done = copy(other.decided_at), other.done
 
     def resend(self, sent: np.ndarray) -> None:
         """The command actually sent at the last sample (as ActuatorCheck.resend)."""
-        if self._prev is not None and self.stiffness is None:
+        if self._prev is not None and not self.done:
             self._prev = self._prev[:2] + (np.asarray(sent, float).reshape(self._prev[2].shape),)
 
     def update(self, t: float, X: np.ndarray, sent: np.ndarray,
                failed: np.ndarray | None) -> bool:
         """Take the period that ends at the sample (t, X) (the measured states (6, ..., n)),
         then keep ``sent`` (2, ..., n), the command held over the next one; ``failed`` (2, ...,
-        n) or None: the actuator check's verdict. Returns whether the fit is done (the window
-        has ended)."""
-        if self.stiffness is not None:
-            return True
+        n) or None: the actuator check's verdict. Returns whether a verdict came at this
+        sample."""
+        if self.done:
+            return False
         self._shape, n = np.shape(sent), X.shape[-1]
         X = np.asarray(X, float).reshape(6, -1, n)
         prev, self._prev = self._prev, (t, X, np.asarray(sent, float).reshape(2, -1, n))
-        if self._t0 is None:
-            self._t0 = t
-            self._N = np.zeros(X.shape[1:] + (3, 3))[None].repeat(2, axis=0)
-            self._r = np.zeros(X.shape[1:] + (3,))[None].repeat(2, axis=0)
-            self._failed = np.zeros((2,) + X.shape[1:], bool)
-        if failed is not None:
-            self._failed |= np.asarray(failed, bool).reshape(self._failed.shape)
+        if self.t0 is None:
+            self.t0 = t
+            shape = (2,) + X.shape[1:]
+            self._N, self._r = np.zeros(shape + (3, 3)), np.zeros(shape + (3,))
+            self.why = np.full(shape, _OPEN)
+            self.stiffness, self.bound = np.full(shape, np.nan), np.full(shape, np.nan)
+            self.decided_at = np.full(shape, np.nan)
         if prev is not None and 0.0 < t - prev[0] <= MAX_PERIOD_S:
             self._take(prev[1], X, prev[2], 1.0 / (t - prev[0]))
             self._periods += 1
-        if t - self._t0 >= self.window_s:
-            self.stiffness, self.bound = self._solve()
-            self.window = (self._t0, t)
-        return self.stiffness is not None
+        open_ = self.why == _OPEN
+        verdict = np.full(open_.shape, _OPEN)
+        if failed is not None:
+            verdict = np.where(np.asarray(failed, bool).reshape(open_.shape), 1, verdict)
+        elapsed = t - self.t0
+        if elapsed >= self.window_s:
+            stiffness, bound, ok = self._solve()
+            last = elapsed >= MAX_WINDOWS * self.window_s
+            narrow = ok & (bound <= self._u * self._GK)
+            verdict = np.where(verdict == _OPEN, np.where(narrow, 0, _OPEN), verdict)
+            if last:
+                verdict = np.where(verdict == _OPEN, np.where(ok, 3, 2), verdict)
+            new = open_ & (verdict != _OPEN)
+            self.stiffness = np.where(new & (verdict == 0), stiffness, self.stiffness)
+            self.bound = np.where(new, bound, self.bound)
+        new = open_ & (verdict != _OPEN)
+        self.why = np.where(new, verdict, self.why)
+        self.decided_at = np.where(new, t, self.decided_at)
+        self.done = not (self.why == _OPEN).any()
+        return bool(new.any())
 
     def _take(self, X1: np.ndarray, X: np.ndarray, u: np.ndarray, inv_dt: float) -> None:
         w, w1 = X[3::2], X1[3::2]                                    # rotor rates (2, B, n)
@@ -130,9 +160,9 @@ class MotorFit:
         self._N += phi[..., :, None] * phi[..., None, :]
         self._r += phi * u[..., None]
 
-    def _solve(self) -> tuple[np.ndarray, np.ndarray]:
-        """(Gamma_i K_bar_i (2, B, n) from the normal equations, nan where singular or failed;
-        the bound on its error (2, B, n))."""
+    def _solve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Gamma_i K_bar_i (2, B, n) from the normal equations, the bound on its error, and
+        where the fit is not singular)."""
         N, r = self._N, self._r
         d = np.einsum('...ii->...i', N)
         scale = np.where(d > 0.0, np.sqrt(d), 1.0)                   # unit diagonal
@@ -142,36 +172,29 @@ class MotorFit:
         e_K = np.zeros_like(r)
         e_K[..., 2] = 1.0
         sol = np.linalg.solve(Ns, np.stack((r / scale, e_K), axis=-1))  # theta, (Ns^-1) e_K
-        theta = sol[..., 0] / scale
         bound = (np.sqrt(np.maximum(sol[..., 2, 1], 0.0)) / scale[..., 2]
                  * self._noise * np.sqrt(self._periods))         # sqrt((N^-1)_22) W sqrt(k)
-        return np.where(ok & ~self._failed, theta[..., 2], np.nan), bound
+        return sol[..., 2, 0] / scale[..., 2], bound, ok
 
-    def not_taken(self, model, K_rel) -> np.ndarray:
-        """(2, ..., n) int: 0 where an actuator's fit is taken, else the key of its reason in
-        :data:`NOT_TAKEN` (failed in the window, no motion, a bound wider than the box 1 +/-
-        ``K_rel`` (2,) around ``model``'s K_bar_hat). Requires the fit done."""
-        GK, u = _spring_box(model, K_rel)
-        why = np.where(np.isnan(self.stiffness), 2, np.where(self.bound > u * GK, 3, 0))
-        return np.where(self._failed, 1, why).reshape(self._shape)
+    def not_taken(self) -> np.ndarray:
+        """(2, ..., n) int: 0 where an actuator's fit is taken, _OPEN (-1) while it goes on, else
+        the key of its reason in :data:`NOT_TAKEN`."""
+        return self.why.reshape(self._shape)
 
-    def relative(self, model) -> tuple[np.ndarray, np.ndarray]:
-        """(the fitted K_bar_i / K_bar_hat_i, unclipped, and its error bound, each (2, ..., n))
-        against ``model``'s K_bar_hat. Requires the fit done."""
-        GK, _ = _spring_box(model, np.zeros(2))
-        return ((self.stiffness / GK).reshape(self._shape), (self.bound / GK).reshape(self._shape))
+    def decided(self) -> np.ndarray:
+        """(..., n) bool: the joints whose actuators both have their verdict."""
+        open_ = self.not_taken() == _OPEN
+        return ~(open_[0] | open_[1])
 
-    def kappa(self, model, K_rel) -> np.ndarray:
-        """K_bar_i / K_bar_hat_i (2, ..., n) of the fit against ``model``'s K_bar_hat, each within
-        1 +/- ``K_rel`` (2,) (the box's range of K_1, K_2); 1 for both actuators of a joint where
-        the fit of either is not taken (:meth:`not_taken`). Requires the fit done."""
-        GK, u = _spring_box(model, K_rel)
-        kappa = np.clip(self.stiffness / GK, 1.0 - u, 1.0 + u).reshape(self._shape)
-        bad = self.not_taken(model, K_rel) != 0
-        return np.where((bad[0] | bad[1])[None], 1.0, kappa)
+    def relative(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the fitted K_bar_i / K_bar_hat_i, unclipped, and its error bound, each (2, ..., n);
+        nan where not decided)."""
+        return ((self.stiffness / self._GK).reshape(self._shape),
+                (self.bound / self._GK).reshape(self._shape))
 
-
-def _spring_box(model, K_rel) -> tuple[np.ndarray, np.ndarray]:
-    """(Gamma_i K_bar_hat_i (2, 1, n) of ``model``, the box's relative range u_K (2, 1, 1))."""
-    GK = np.stack([np.asarray(a.gamma * a.K_bar, float) for a in (model.act1, model.act2)])
-    return GK[:, None], np.asarray(K_rel, float).reshape(2, 1, 1)
+    def kappa(self) -> np.ndarray:
+        """K_bar_i / K_bar_hat_i (2, ..., n) of the fit, each within 1 +/- u_K (the box's range
+        of K_1, K_2), for the joints whose actuators are both taken; 1 elsewhere."""
+        kappa = np.clip(self.stiffness / self._GK, 1.0 - self._u, 1.0 + self._u)
+        taken = self.not_taken() == 0
+        return np.where((taken[0] & taken[1])[None], kappa.reshape(self._shape), 1.0)
