@@ -161,10 +161,10 @@ def test_a_law_that_continues_the_run_keeps_its_own_copy_of_the_fit():
 def test_a_fit_over_steady_tracking_goes_on_until_it_says_more_than_the_box():
     """A run-time switch from 'windup' to 'torque' at 2 s fits over steady tracking, where the
     rotor's acceleration and its windup move nearly in proportion: on random#00 the fit over
-    the first 1.3 s is 19 and 29 % off, with bounds wider than the box's +/-50 %. Taken, those
-    springs would have moved the shares by about a quarter the wrong way. The window goes on
-    until the bound is within the box; the fit then taken is within its bound of the plant's
-    springs, and the shares move to equal torques."""
+    the first 1.3 s is 19 and 29 % off, with bounds wider than the box's +/-50 % (its ratio,
+    which is all the split uses, happened to be 7 % off). The window goes on until the bound is
+    within the box; the fit then taken is within its bound of the plant's springs, and the
+    shares move to equal torques."""
     p = next(p for n, p, _ in random_plants(PP, 20, 3, Box.from_params(CP)) if n == 'random#00')
     plant, first, _ = setup(dict(p, duration_s=10.0), WINDUP)
     law = SwitchingLaw(WINDUP, 2.0, {'load_split': 'torque'}, first=first)
