@@ -30,8 +30,8 @@ k rows of the window and N = Phi^T Phi,
 
 (the bound, for Gamma_i K_bar_i). An actuator's fit is taken at the end of the window where its
 bound is within the box (u_K K_bar_hat_i: the fit says more than the box does); where it is not
-yet (or the fit is singular: no motion), the window goes on, sample by sample, until it is, for
-at most MAX_WINDOWS windows. It is not taken where the actuator check took the actuator as
+yet (or the fit is singular: no motion), the window goes on until it is, solved every CHECK_S,
+for at most MAX_WINDOWS windows. It is not taken where the actuator check took the actuator as
 failed within the window, or at the last window. Over robust.yaml's start-up the bound is
 1-32 % of the fitted spring on check_issue3's 276 plants, every error at most 0.25 of it, and
 every fit is taken at the window's end. A window of steady tracking excites the rotors less
@@ -58,6 +58,9 @@ NOT_TAKEN = {1: 'failed within the window', 2: 'did not move (a singular fit)',
              3: 'has an error bound wider than the box'}
 #: how many windows the fit goes on for at most while a bound is wider than the box
 MAX_WINDOWS = 10
+#: how often the fit is solved while its window goes on [s]: solved at every sample, it added
+#: about 110 us to the law's step (p50 259 against 150 us in the window, random#00's switch)
+CHECK_S = 0.01
 _OPEN = -1              # an actuator's verdict while its fit goes on
 
 
@@ -93,6 +96,7 @@ class MotorFit:
         self.bound = None       # (2, B, n): the bound on its error [N m / rad] (module doc)
         self.decided_at = None  # (2, B, n): when each verdict came [s] (nan while open)
         self.done = False       # every verdict in
+        self._solved_at = -np.inf  # the last sample the fit was solved at [s]
 
     def take_state(self, other: 'MotorFit') -> None:
         """Continue ``other``'s fit (a run-time parameter change, law.continue_from). Its arrays
@@ -104,6 +108,7 @@ class MotorFit:
         self.why, self.stiffness, self.bound = copy(other.why), copy(other.stiffness), \
             copy(other.bound)
         self.decided_at, self.done = copy(other.decided_at), other.done
+        self._solved_at = other._solved_at
 
     def resend(self, sent: np.ndarray) -> None:
         """The command actually sent at the last sample (as ActuatorCheck.resend)."""
@@ -136,9 +141,10 @@ class MotorFit:
         if failed is not None:
             verdict = np.where(np.asarray(failed, bool).reshape(open_.shape), 1, verdict)
         elapsed = t - self.t0
-        if elapsed >= self.window_s:
+        last = elapsed >= MAX_WINDOWS * self.window_s
+        if elapsed >= self.window_s and (t - self._solved_at >= CHECK_S or last):
+            self._solved_at = t
             stiffness, bound, ok = self._solve()
-            last = elapsed >= MAX_WINDOWS * self.window_s
             narrow = ok & (bound <= self._u * self._GK)
             verdict = np.where(verdict == _OPEN, np.where(narrow, 0, _OPEN), verdict)
             if last:
