@@ -142,17 +142,18 @@ class MotorFit:
             verdict = np.where(np.asarray(failed, bool).reshape(open_.shape), 1, verdict)
         elapsed = t - self.t0
         last = elapsed >= MAX_WINDOWS * self.window_s
-        if elapsed >= self.window_s and (t - self._solved_at >= CHECK_S or last):
+        solved = elapsed >= self.window_s and (t - self._solved_at >= CHECK_S or last)
+        if solved:
             self._solved_at = t
             stiffness, bound, ok = self._solve()
             narrow = ok & (bound <= self._u * self._GK)
             verdict = np.where(verdict == _OPEN, np.where(narrow, 0, _OPEN), verdict)
             if last:
                 verdict = np.where(verdict == _OPEN, np.where(ok, 3, 2), verdict)
-            new = open_ & (verdict != _OPEN)
+        new = open_ & (verdict != _OPEN)
+        if solved:
             self.stiffness = np.where(new & (verdict == 0), stiffness, self.stiffness)
             self.bound = np.where(new, bound, self.bound)
-        new = open_ & (verdict != _OPEN)
         self.why = np.where(new, verdict, self.why)
         self.decided_at = np.where(new, t, self.decided_at)
         self.done = not (self.why == _OPEN).any()
