@@ -136,13 +136,16 @@ class MotorFit:
         if prev is not None and 0.0 < t - prev[0] <= MAX_PERIOD_S:
             self._take(prev[1], X, prev[2], 1.0 / (t - prev[0]))
             self._periods += 1
-        open_ = self.why == _OPEN
-        verdict = np.full(open_.shape, _OPEN)
-        if failed is not None:
-            verdict = np.where(np.asarray(failed, bool).reshape(open_.shape), 1, verdict)
         elapsed = t - self.t0
         last = elapsed >= MAX_WINDOWS * self.window_s
         solved = elapsed >= self.window_s and (t - self._solved_at >= CHECK_S or last)
+        failing = failed is not None and np.any(failed)
+        if not (solved or failing):       # no verdict can come: the window's samples stay cheap
+            return False
+        open_ = self.why == _OPEN
+        verdict = np.full(open_.shape, _OPEN)
+        if failing:
+            verdict = np.where(np.asarray(failed, bool).reshape(open_.shape), 1, verdict)
         if solved:
             self._solved_at = t
             stiffness, bound, ok = self._solve()
