@@ -114,6 +114,33 @@ def test_residual_bound_dominates_the_true_residual_over_the_box(tuned):
         assert np.linalg.norm(res) <= bnd.link_residual(nominal.links, rb, q, dq, v, a, 1e-6)[0]
 
 
+@pytest.mark.parametrize('position', [1.0, -0.6])
+def test_model_mass_position_moves_the_model_not_the_box(tuned, position):
+    """model_mass_position: every law's model takes the mass link_mass_kg (1 + position u);
+    the bounds stay those of the box around link_mass_kg, and the residual bound, now of the
+    moved model, still dominates the true residual over that box (which the moved model's
+    own +/-50 % would not: its lightest link is 1.5 x 0.5 = 0.75 kg at position 1)."""
+    from rlfj_control.core.law import bounds_from_params, law_model_from_params
+    moved = dict(tuned, model_mass_position=position)
+    want = 1.0 + 0.5 * position
+    for cls in (RobustLaw, ModelDerivativeLaw, BaselineLaw):
+        assert float(cls.from_params(moved).nominal.links.mass[0]) == pytest.approx(want)
+    law, centre = ModelDerivativeLaw.from_params(moved), ModelDerivativeLaw.from_params(tuned)
+    for field in ('m_U', 'm_L', 'g_U', 'kbar_TL', 'gamma_2'):
+        assert getattr(law.bounds, field) == pytest.approx(getattr(centre.bounds, field))
+    assert bounds_from_params(moved).m_U == pytest.approx(3.375)
+    model = law_model_from_params(moved)
+    # m L^2 over the box of mass and length: [0.5 x 0.25, 1.5 x 2.25]
+    assert law.rbounds.delta_theta[0] == pytest.approx(max(3.375 - want, want - 0.125))
+    for f, g in ((0.5, 1.0), (1.5, 1.0), (0.5, 0.5), (1.5, 1.5)):
+        true = model.links.with_params([f], [g])
+        for _ in range(50):
+            q, dq, v, a = (RNG.normal(size=(1, 1)) * 3 for _ in range(4))
+            res = true.mv_b(q, dq, v, a) - model.links.mv_b(q, dq, v, a)
+            bound = bnd.link_residual(model.links, law.rbounds, q, dq, v, a, 1e-6)[0]
+            assert np.linalg.norm(res) <= bound
+
+
 def test_known_parameters_tighten_the_bounds_and_the_plants_drawn(tuned):
     """uncertain_parameters without the link length and K_2: those bounds are the nominal
     values, the others keep +/-50 %; the random plants and corners of check_issue3 and the batch

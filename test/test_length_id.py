@@ -57,8 +57,13 @@ def test_law_measures_the_plant_length_and_rebuilds_its_model_and_plan_on_it(len
     assert law.identified_length_m == law.measured_length_m == pytest.approx(length, rel=1e-4)
     assert 'rebuilt on it' in law.length_note
     assert law.nominal.links.length[0] == law.identified_length_m
-    assert law.nominal.links.mass[0] == CP['link_mass_kg'][0]     # the mass is not measured
-    want = LengthPlans.from_params(CP).snap(law.identified_length_m)
+    plans = LengthPlans.from_params(CP)
+    # the mass is not measured: the table says where in the box the model takes it
+    u_m = Box.from_params(CP).mass
+    assert law.nominal.links.mass[0] == pytest.approx(
+        CP['link_mass_kg'][0] * (1 + u_m * plans.mass_position(law.identified_length_m)))
+    assert f'model link mass {law.nominal.links.mass[0]:.4g} kg' in law.length_note
+    want = plans.snap(law.identified_length_m)
     np.testing.assert_allclose(law.plan.snap, want, atol=1e-3)
     assert law.length_plans is None                               # measured once
 
@@ -128,6 +133,18 @@ def test_identification_serves_a_heavy_corner_that_the_config_alone_does_not():
     assert meets_figures(*pair(plant, CP))
 
 
+def test_the_heavy_model_on_a_long_link_serves_a_corner_that_the_central_one_does_not():
+    """corner++-+---+ (m, L, J2, K2 x 1.5, the rest x 0.5): with the length measured and the
+    model's mass at the box's centre it misses 2e-2 rad with both actuators (0.0256 rad,
+    check_issue3 before length_plan_mass_positions); with the default table's heaviest mass
+    it meets every figure."""
+    name, plant, _ = next(r for r in corner_plants(PP, Box.from_params(CP))
+                          if r[0] == 'corner++-+---+')
+    central = dict(CP, length_plan_mass_positions=[0.0, 0.0])
+    assert not meets_figures(*pair(plant, central))
+    assert meets_figures(*pair(plant, CP))
+
+
 def test_batch_shares_a_law_among_runs_of_one_length_and_gives_single_run_figures():
     """simulate_batch with identify_link_length: the runs whose law rebuilds on the measured
     length go in one batch per length and plant, over both candidates (1.4 m, 1.2 m, and 1.4 m
@@ -171,5 +188,10 @@ def test_parameter_rules_name_what_identification_needs():
     bad[45] += 20.0
     with pytest.raises(ParameterError, match="'length_plan_snaps'.*ends at rest"):
         validate(CONTROLLER_PARAMS, dict(CP, length_plan_snaps=bad))
+    with pytest.raises(ParameterError,
+                       match="'length_plan_mass_positions'.*one entry per length"):
+        validate(CONTROLLER_PARAMS, dict(CP, length_plan_mass_positions=[1.0]))
+    with pytest.raises(ParameterError, match="'length_plan_mass_positions'.*<= 1"):
+        validate(CONTROLLER_PARAMS, dict(CP, length_plan_mass_positions=[1.0, 1.5]))
     # not identifying: the table is not checked against the config
     validate(CONTROLLER_PARAMS, dict(CP, identify_link_length=False, length_plan_lengths_m=[1.0]))

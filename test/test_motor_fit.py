@@ -130,10 +130,14 @@ def test_a_fit_that_stays_wider_than_the_box_is_not_taken():
 def test_equal_torques_keep_the_soft_actuator_off_the_limit_after_the_stiff_one_fails():
     """corner++-----+ (m, L x1.5, soft K_1 x0.5, stiff K_2 x1.5): with the paper's split actuator
     2 carries 3/4 of the load, and when it fails at 3 s u_m1 reaches the 50 N m limit (until
-    3.28 s); with equal torques it stays off it after the start-up and the failure figure holds."""
+    3.28 s); with equal torques it stays off it after the start-up and the failure figure holds.
+    Both with the model's mass at the box's centre (length_plan_mass_positions 0), as when the
+    split was measured: with the default heaviest mass at 1.5 m the paper's split stays off
+    the limit here too."""
     p = corner('corner++-----+')
-    torque = scenario(p, CP, True)
-    windup = scenario(p, WINDUP, True)
+    central = {'length_plan_mass_positions': [0.0, 0.0]}
+    torque = scenario(p, dict(CP, **central), True)
+    windup = scenario(p, dict(WINDUP, **central), True)
     assert windup['last_at_limit_s'] > 3.0, windup
     assert torque['last_at_limit_s'] < 1.0 and torque['max_e_4_10'] <= 5e-2, torque
 

@@ -310,14 +310,17 @@ def _inertia_from_theta(links, theta: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def residual_bounds(nominal: RLFJModel, box: Box, T_L_bound: float,
-                    T_m_bound: float) -> ResidualBounds:
+                    T_m_bound: float, centre: RLFJModel | None = None) -> ResidualBounds:
     """Residual bounds over the box (link mass and length, J_i, B_i, K_i; gear ratios and
-    gravity known). |K_bar_T - K_bar_hat_T| <= max_i u_Ki K_bar_hat_T gives rel_K."""
-    links = nominal.links
-    lo, hi = theta_range(links, box)
-    th = links.theta()
+    gravity known) of the model ``nominal``, the box around ``centre`` (default ``nominal``;
+    another where the law's model is not the box's centre, parameter model_mass_position:
+    only its links may differ). |K_bar_T - K_bar_hat_T| <= max_i u_Ki K_bar_hat_T gives
+    rel_K."""
+    box_links = (centre or nominal).links
+    lo, hi = theta_range(box_links, box)
+    th = nominal.links.theta()
     acts = (nominal.act1, nominal.act2)
-    m_L, _ = inertia_extremes(links, box)
+    m_L, _ = inertia_extremes(box_links, box)
     return ResidualBounds(
         delta_theta=np.maximum(hi - th, th - lo),
         rel_K=max(box.K(0), box.K(1)),

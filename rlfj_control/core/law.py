@@ -92,9 +92,19 @@ def trajectory_from_params(p: Mapping) -> Sinusoid:
     return Sinusoid(arr('qd_amplitude_rad'), arr('qd_frequency_rad_s'), arr('qd_offset_rad'))
 
 
-def bounds_from_params(nominal, p: Mapping) -> bnd.ModelBounds:
-    """Bounds of the uncertainty box around ``nominal`` (2.5)-(2.11) from the parameters."""
-    return bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+def law_model_from_params(p: Mapping):
+    """The law's model of a validated controller parameter set: the model parameters, with the
+    link mass moved to ``model_mass_position`` in the box (link_mass_kg * (1 + position * u)).
+    The box itself stays around link_mass_kg (:func:`bounds_from_params`)."""
+    u = bnd.Box.from_params(p).mass * p['model_mass_position']
+    return model_from_params(dict(p, link_mass_kg=[m * (1.0 + u) for m in p['link_mass_kg']]))
+
+
+def bounds_from_params(p: Mapping) -> bnd.ModelBounds:
+    """Bounds (2.5)-(2.11) over the uncertainty box of the parameters: around their model
+    values, whatever ``model_mass_position`` the law's model takes."""
+    return bnd.model_bounds(model_from_params(p), bnd.Box.from_params(p), p['T_L_bound_Nm'],
+                            p['T_m_bound_Nm'])
 
 
 @dataclass
@@ -308,11 +318,10 @@ class RobustLaw(_CommandLimit, _GainRows):
     def from_params(cls, p: Mapping, gains: Gains | None = None) -> 'RobustLaw':
         """Build from a validated controller parameter set (params.CONTROLLER_PARAMS);
         ``gains`` (e.g. a batch) replaces the gains and epsilons of ``p``."""
-        nominal = model_from_params(p)
-        bounds = bounds_from_params(nominal, p)
         gains = gains or gains_from_params(p)
         traj = trajectory_from_params(p)
-        return cls(nominal, bounds, gains, traj, p['smooth_norms'], p['sigma'])
+        return cls(law_model_from_params(p), bounds_from_params(p), gains, traj,
+                   p['smooth_norms'], p['sigma'])
 
     def _term(self, y, eps, rho_fn, *args) -> tuple:
         """Robust term of (3.17) / (3.44) for y, where rho_fn(*args, norm) is the bound."""
@@ -579,10 +588,10 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
 
     @classmethod
     def _from_params(cls, p: Mapping, gains: Gains | None) -> 'ModelDerivativeLaw':
-        nominal = model_from_params(p)
-        bounds = bounds_from_params(nominal, p)
+        nominal = law_model_from_params(p)
+        bounds = bounds_from_params(p)
         rbounds = bnd.residual_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'],
-                                      p['T_m_bound_Nm'])
+                                      p['T_m_bound_Nm'], centre=model_from_params(p))
         gains = gains or gains_from_params(p)
         traj = trajectory_from_params(p)
         return cls(nominal, bounds, rbounds, gains, traj, p['sigma'], p['startup_s'],
@@ -870,7 +879,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             return False
         self._rebuild(L)                    # measured_length_m goes with the run
         self.length_note = (f'link length {L:.5g} m measured from the first fall; model, bounds '
-                            'and start-up plan rebuilt on it')
+                            'and start-up plan rebuilt on it (model link mass '
+                            f'{float(self.nominal.links.mass[0]):.4g} kg, position '
+                            f'{plans.mass_position(L):+.3g} in the box)')
         return True
 
     def _rebuild(self, length: float) -> None:
@@ -979,7 +990,7 @@ class BaselineLaw(_CommandLimit):
 
     @classmethod
     def from_params(cls, p: Mapping) -> 'BaselineLaw':
-        return cls(model_from_params(p), np.asarray(p['pd_kp'], dtype=float),
+        return cls(law_model_from_params(p), np.asarray(p['pd_kp'], dtype=float),
                    np.asarray(p['pd_kd'], dtype=float), p['alpha_per_s'],
                    trajectory_from_params(p))
 

@@ -22,6 +22,10 @@ entry of ``length_plan_lengths_m`` (rows of ``length_plan_snaps``), each designe
 box with the length known (``python -m rlfj_control.tuning.startup_plan --by-length``);
 a length between two of them gets the linear interpolation of their profiles (each ends at
 rest, so the interpolation does too). A length outside the table keeps the config as it is.
+Each row also says where in the box the rebuilt model's link mass lies
+(``length_plan_mass_positions``, as ``model_mass_position``; the box and its bounds do not
+move): the mass is not measured (it cancels in the fall), and on the long links the plants
+that miss the start-up figure are the heavy ones (docs/design.md section 4).
 """
 from __future__ import annotations
 
@@ -66,21 +70,27 @@ def fall_length(f_q: float, ddq: float, gravity: float, windup_torque: float,
 
 @dataclass(frozen=True)
 class LengthPlans:
-    """Start-up snap profiles by link length: ``lengths`` (K,) increasing [m], ``snaps`` (K, N)."""
+    """Start-up snap profiles by link length: ``lengths`` (K,) increasing [m], ``snaps`` (K, N),
+    and where in the box the model's link mass lies at each, ``mass_positions`` (K,) [box
+    half-widths, parameter model_mass_position]."""
 
     lengths: np.ndarray
     snaps: np.ndarray
+    mass_positions: np.ndarray
 
     @classmethod
     def from_params(cls, p) -> 'LengthPlans':
-        """The config's plan at its length and the rows of ``length_plan_snaps`` at
-        ``length_plan_lengths_m`` (validated: one row of len(startup_snap) per length)."""
+        """The config's plan and model_mass_position at its length and the rows of
+        ``length_plan_snaps`` and ``length_plan_mass_positions`` at ``length_plan_lengths_m``
+        (validated: one row of len(startup_snap) and one position per length)."""
         lengths = [p['link_length_m'][0], *p['length_plan_lengths_m']]
         n = len(p['startup_snap'])
         snaps = [p['startup_snap']] + [p['length_plan_snaps'][k * n:(k + 1) * n]
                                        for k in range(len(p['length_plan_lengths_m']))]
+        positions = [p['model_mass_position'], *p['length_plan_mass_positions']]
         order = np.argsort(lengths)
-        return cls(np.asarray(lengths, float)[order], np.asarray(snaps, float)[order])
+        return cls(np.asarray(lengths, float)[order], np.asarray(snaps, float)[order],
+                   np.asarray(positions, float)[order])
 
     def covers(self, length: float) -> bool:
         """Whether ``length`` lies within the table (from the shortest to the longest)."""
@@ -90,11 +100,17 @@ class LengthPlans:
         """The profile at ``length`` (within the table), interpolated linearly in the length."""
         return [float(np.interp(length, self.lengths, col)) for col in self.snaps.T]
 
+    def mass_position(self, length: float) -> float:
+        """model_mass_position at ``length``, interpolated linearly in the length (held at the
+        table's ends)."""
+        return float(np.interp(length, self.lengths, self.mass_positions))
+
     def params_at(self, p: dict, length: float) -> dict:
         """The controller parameter set ``p`` on the measured ``length`` [m] (within the table):
-        its link length and the start-up plan at it (:meth:`snap`), nothing left to measure."""
+        its link length, the start-up plan at it (:meth:`snap`) and the model's mass there
+        (:meth:`mass_position`), nothing left to measure."""
         return dict(p, link_length_m=[length], startup_snap=self.snap(length),
-                    identify_link_length=False)
+                    model_mass_position=self.mass_position(length), identify_link_length=False)
 
 
 def kept_length(p, previous) -> float | None:

@@ -79,14 +79,17 @@ def smallest_stable_ratio(omega: float, alpha: float, S_L: float, k_I: float, b_
     return float(_RATIOS[first]) if stable[first:].all() else float('inf')
 
 
-def ratio_range(nominal, box, kbar_L: tuple, kbar_U: tuple) -> tuple[float, float]:
+def ratio_range(nominal, box, kbar_L: tuple, kbar_U: tuple,
+                mass_scale: float = 1.0) -> tuple[float, float]:
     """(smallest, largest) lambda = (K_bar_T / M) / (K_bar_T_hat / M_hat) over the uncertainty
-    ``box`` around the ``nominal`` model, both actuators working; single links, where M / M_hat
-    spans (1 -/+ u_m)(1 -/+ u_L)^2 exactly (the closed form of bounds.inertia_extremes).
-    ``kbar_L``, ``kbar_U``: the box's K_bar bounds per actuator, per joint."""
+    ``box``, both actuators working, for the ``nominal`` model whose link mass is
+    ``mass_scale`` times the box's centre (parameter model_mass_position); single links, where
+    M / M_hat spans (1 -/+ u_m)(1 -/+ u_L)^2 / mass_scale exactly (the closed form of
+    bounds.inertia_extremes). ``kbar_L``, ``kbar_U``: the box's K_bar bounds per actuator, per
+    joint."""
     KT_hat = nominal.act1.K_bar + nominal.act2.K_bar
-    m_lo = (1.0 - box.mass) * (1.0 - box.length) ** 2
-    m_hi = (1.0 + box.mass) * (1.0 + box.length) ** 2
+    m_lo = (1.0 - box.mass) * (1.0 - box.length) ** 2 / mass_scale
+    m_hi = (1.0 + box.mass) * (1.0 + box.length) ** 2 / mass_scale
     lo = (np.asarray(kbar_L[0]) + np.asarray(kbar_L[1])) / KT_hat / m_hi
     hi = (np.asarray(kbar_U[0]) + np.asarray(kbar_U[1])) / KT_hat / m_lo
     return float(np.min(lo)), float(np.max(hi))

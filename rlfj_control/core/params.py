@@ -208,6 +208,11 @@ LENGTH_PLAN_SNAPS = (
      -2.05764, 0.0),
 )
 
+#: Where in the box the model's link mass lies on the laws rebuilt at LENGTH_PLAN_LENGTHS (box
+#: half-widths, parameter length_plan_mass_positions): the heaviest link. Measured with
+#: check_issue3 (docs/design.md section 4, "The model's mass on a long link").
+LENGTH_PLAN_MASS_POSITIONS = (1.0, 1.0)
+
 
 def _length_rows_end_at_rest(values, p) -> bool:
     """Rule of length_plan_snaps: one row of len(startup_snap) per length, each a plan that
@@ -371,6 +376,18 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               extra_rule='with identify_link_length: len(startup_snap) entries per length, '
                          'each row a plan that ends at rest (core/startup.py)',
               needs=lambda v, p: not _identifies(p) or _length_rows_end_at_rest(v, p)),
+    ParamSpec('length_plan_mass_positions', 'double_array', list(LENGTH_PLAN_MASS_POSITIONS),
+              'box half-widths',
+              "identify_link_length: where in the box the model's link mass lies on a law "
+              'rebuilt at each length of length_plan_lengths_m, as model_mass_position (the '
+              'config has model_mass_position at link_length_m; interpolated in the length as '
+              'the plans are). Default: +1 (the box\'s heaviest link) at 1.25 and 1.5 m, '
+              'where the plants that miss the start-up figure are heavy (docs/design.md '
+              'section 4).',
+              minimum=-1.0, maximum=1.0,
+              extra_rule='with identify_link_length: one entry per length of '
+                         'length_plan_lengths_m',
+              needs=lambda v, p: not _identifies(p) or len(v) == len(p['length_plan_lengths_m'])),
     ParamSpec('startup_s', 'double', 0.0, 's',
               "'model' mode: start-up time T: the law tracks q_d - e_s(t), e_s matching the "
               "measured error, its rate and the model error acceleration at the first sample and "
@@ -478,6 +495,13 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'Relative bound u on every parameter of uncertain_parameters: the true value lies '
               'in nominal * [1 - u, 1 + u] (Section V: 0.5).',
               minimum=0.0, maximum=0.95),
+    ParamSpec('model_mass_position', 'double', 0.0, 'box half-widths',
+              "Where in the box the law's model of the link mass lies: link_mass_kg * (1 + "
+              'model_mass_position * u), u the bound on the mass (uncertainty, 0 if the mass '
+              'is not in uncertain_parameters). The box, and every bound built on it, stays '
+              'link_mass_kg * [1 - u, 1 + u]: -1 the lightest link of the box, 0 its centre '
+              '(the paper), +1 the heaviest.',
+              minimum=-1.0, maximum=1.0),
     ParamSpec('uncertain_parameters', 'string_array', list(UNCERTAIN), '-',
               'The model parameters the controller does not know exactly (each within '
               '+/- uncertainty); the others, and always the gear ratios and gravity, are taken '

@@ -40,8 +40,7 @@ import numpy as np
 
 from . import bounds as bnd
 from . import link_loop
-from .law import make_law
-from .model import model_from_params
+from .law import bounds_from_params, law_model_from_params, make_law
 
 LIMIT = 0.5
 TARGET = 0.25
@@ -49,7 +48,7 @@ TARGET = 0.25
 
 def _ideal_states(p: Mapping, law, samples: int = 64):
     """(t, q, dq, q_m1, dq_m1, q_m2, dq_m2) on the desired trajectory with the nominal windup."""
-    model = model_from_params(p)
+    model = law_model_from_params(p)
     links, a1, a2 = model.links, model.act1, model.act2
     traj = law.trajectory
     w = np.asarray(p['qd_frequency_rad_s'], float)
@@ -75,8 +74,8 @@ def level_rates(p: Mapping) -> dict[str, dict[str, float]]:
     """Per level: max rho along the trajectory, robust slope, and lambda at nominal and at the
     worst corner of the box, for the law ``p`` selects ('robust' only)."""
     law = make_law(dict(p, startup_s=0.0, load_split='windup'))   # no start-up: no fit
-    nominal = model_from_params(p)
-    b = bnd.model_bounds(nominal, bnd.Box.from_params(p), p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+    nominal = law_model_from_params(p)
+    b = bounds_from_params(p)
     g2, kTL = b.gamma_2, b.kbar_TL
     rho_L = 0.0
     rho_e = np.zeros(2)
@@ -121,14 +120,15 @@ def corrected_link_loop(p: Mapping, rates: Mapping, c: Mapping) -> dict[str, flo
     S_L, omega, the box's lambda range, the smallest stable lambda with both actuators and after
     a failure (leak omega / 2: conservative), and the largest k_I_L stable down to the box's
     lambda / MARGIN. ``rates`` and ``c`` as :func:`level_rates` returns them (``c`` its '_')."""
-    nominal = model_from_params(p)
+    nominal = law_model_from_params(p)
     box = bnd.Box.from_params(p)
-    b = bnd.model_bounds(nominal, box, p['T_L_bound_Nm'], p['T_m_bound_Nm'])
+    b = bounds_from_params(p)
     S_L = (p['k_L'] * c['gamma_2'] + 2 * rates['L']['slope']) / c['kbar_TL']
     omega = min(rates['eta_1']['nominal'], rates['eta_2']['nominal'])
     M_hat = np.diagonal(nominal.links.inertia(np.zeros(nominal.n)))
     b_hat = float(np.min((nominal.act1.K_bar + nominal.act2.K_bar) / M_hat))
-    lo, hi = link_loop.ratio_range(nominal, box, b.kbar_L, b.kbar_U)
+    lo, hi = link_loop.ratio_range(nominal, box, b.kbar_L, b.kbar_U,
+                                   1.0 + box.mass * p['model_mass_position'])
     args = (omega, p['alpha_per_s'], S_L)
     return dict(S_L=S_L, omega=omega, lambda_min=lo, lambda_max=hi,
                 stable_from=link_loop.smallest_stable_ratio(*args, p['k_I_L'], b_hat),
