@@ -12,12 +12,15 @@
 # (docs/design.md section 4). The model-recovery anti-windup of anti_windup keeps every run
 # bounded, and once its actuator check finds an actuator failed, the other takes its share of
 # u_L (3.7) over failure_share_s = 1.5 s. identify_link_length measures the link length from
-# the first fall and rebuilds the model and the start-up plan on it (core/length_id.py).
+# the first fall and rebuilds the model and the start-up plan on it (core/length_id.py); on a
+# long link (1.25 m and more) the rebuilt model takes a link mass heavier than the box's
+# heaviest (length_plan_mass_positions; the bounds stay on the box): the fall cannot measure the
+# mass, and the heavy plants need it (243 -> 250 plants).
 # load_split torque fits each spring over the start-up (core/motor_fit.py) and then shares the
 # load in equal torques instead of equal windups, so that a soft actuator left after a stiff one
 # fails has to double its torque, not quadruple it (238 -> 243 plants).
-# check_issue3: 243 of the 276 plants meet every robustness figure (all 20 random) and none
-# diverges; the worst plant stays within 0.64 rad (both actuators) and 0.33 rad (after the
+# check_issue3: 250 of the 276 plants meet every robustness figure (all 20 random) and none
+# diverges; the worst plant stays within 0.59 rad (both actuators) and 0.30 rad (after the
 # failure). Without the length measurement 231 (worst 0.48 and 0.60 rad), and without any
 # torque limit as well 268 of 276 (the largest command over [1, 10] s 869 N m; regressor_sigma
 # removed spikes of 6736 N m).
@@ -65,6 +68,7 @@ controller:
     startup_s: 1.3                 # start-up reference: windup built up over 1.3 s (|e_s| <= 0.01 rad after 1 s)
     startup_shape: snap            # its a0 part from the LP-designed snap profile (startup_snap default)
     identify_link_length: true     # L from the first fall; model and plan rebuilt on it (length_plan_* defaults)
+    length_plan_mass_positions: [1.5, 1.5]  # the rebuilt model's link mass at 1.25, 1.5 m: 1.75 kg, beyond the box
     rate_hz: 1000.0
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     anti_windup: true              # deficits at that limit drive the model-recovery anti-windup

@@ -114,7 +114,7 @@ def test_residual_bound_dominates_the_true_residual_over_the_box(tuned):
         assert np.linalg.norm(res) <= bnd.link_residual(nominal.links, rb, q, dq, v, a, 1e-6)[0]
 
 
-@pytest.mark.parametrize('position', [1.0, -0.6])
+@pytest.mark.parametrize('position', [1.0, -0.6, 2.0])
 def test_model_mass_position_moves_the_model_not_the_box(tuned, position):
     """model_mass_position: every law's model takes the mass link_mass_kg (1 + position u);
     the bounds stay those of the box around link_mass_kg, and the residual bound, now of the

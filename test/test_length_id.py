@@ -136,8 +136,8 @@ def test_identification_serves_a_heavy_corner_that_the_config_alone_does_not():
 def test_the_heavy_model_on_a_long_link_serves_a_corner_that_the_central_one_does_not():
     """corner++-+---+ (m, L, J2, K2 x 1.5, the rest x 0.5): with the length measured and the
     model's mass at the box's centre it misses 2e-2 rad with both actuators (0.0256 rad,
-    check_issue3 before length_plan_mass_positions); with the default table's heaviest mass
-    it meets every figure."""
+    check_issue3 before length_plan_mass_positions); with the default table's heavy model
+    (1.75 kg) it meets every figure."""
     name, plant, _ = next(r for r in corner_plants(PP, Box.from_params(CP))
                           if r[0] == 'corner++-+---+')
     central = dict(CP, length_plan_mass_positions=[0.0, 0.0])
@@ -191,7 +191,7 @@ def test_parameter_rules_name_what_identification_needs():
     with pytest.raises(ParameterError,
                        match="'length_plan_mass_positions'.*one entry per length"):
         validate(CONTROLLER_PARAMS, dict(CP, length_plan_mass_positions=[1.0]))
-    with pytest.raises(ParameterError, match="'length_plan_mass_positions'.*<= 1"):
-        validate(CONTROLLER_PARAMS, dict(CP, length_plan_mass_positions=[1.0, 1.5]))
+    with pytest.raises(ParameterError, match="'length_plan_mass_positions'.*<= 3"):
+        validate(CONTROLLER_PARAMS, dict(CP, length_plan_mass_positions=[1.0, 3.5]))
     # not identifying: the table is not checked against the config
     validate(CONTROLLER_PARAMS, dict(CP, identify_link_length=False, length_plan_lengths_m=[1.0]))

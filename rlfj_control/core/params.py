@@ -209,9 +209,11 @@ LENGTH_PLAN_SNAPS = (
 )
 
 #: Where in the box the model's link mass lies on the laws rebuilt at LENGTH_PLAN_LENGTHS (box
-#: half-widths, parameter length_plan_mass_positions): the heaviest link. Measured with
-#: check_issue3 (docs/design.md section 4, "The model's mass on a long link").
-LENGTH_PLAN_MASS_POSITIONS = (1.0, 1.0)
+#: half-widths, parameter length_plan_mass_positions): heavier than the box's heaviest link.
+#: Measured with check_issue3 (docs/design.md section 4, "The model's mass on a long link").
+LENGTH_PLAN_MASS_POSITIONS = (1.5, 1.5)
+#: The largest model_mass_position (a model mass of 1 + 3 u times link_mass_kg); -1 the least.
+MASS_POSITION_MAX = 3.0
 
 
 def _length_rows_end_at_rest(values, p) -> bool:
@@ -381,10 +383,10 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               "identify_link_length: where in the box the model's link mass lies on a law "
               'rebuilt at each length of length_plan_lengths_m, as model_mass_position (the '
               'config has model_mass_position at link_length_m; interpolated in the length as '
-              'the plans are). Default: +1 (the box\'s heaviest link) at 1.25 and 1.5 m, '
-              'where the plants that miss the start-up figure are heavy (docs/design.md '
-              'section 4).',
-              minimum=-1.0, maximum=1.0,
+              'the plans are). Default: +1.5 (1.75 x link_mass_kg at +/-50 %, heavier than '
+              'every link of the box) at 1.25 and 1.5 m, where the plants that miss the '
+              'start-up figure are the heavy ones (docs/design.md section 4).',
+              minimum=-1.0, maximum=MASS_POSITION_MAX,
               extra_rule='with identify_link_length: one entry per length of '
                          'length_plan_lengths_m',
               needs=lambda v, p: not _identifies(p) or len(v) == len(p['length_plan_lengths_m'])),
@@ -500,8 +502,8 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'model_mass_position * u), u the bound on the mass (uncertainty, 0 if the mass '
               'is not in uncertain_parameters). The box, and every bound built on it, stays '
               'link_mass_kg * [1 - u, 1 + u]: -1 the lightest link of the box, 0 its centre '
-              '(the paper), +1 the heaviest.',
-              minimum=-1.0, maximum=1.0),
+              '(the paper), +1 the heaviest, beyond +1 heavier than every link of the box.',
+              minimum=-1.0, maximum=MASS_POSITION_MAX),
     ParamSpec('uncertain_parameters', 'string_array', list(UNCERTAIN), '-',
               'The model parameters the controller does not know exactly (each within '
               '+/- uncertainty); the others, and always the gear ratios and gravity, are taken '
