@@ -63,3 +63,16 @@ def test_bounds_bracket_the_corners_the_simulator_lost():
         assert lo < loop['stable_from'] < hi, (gains, loop)
         assert loop['lambda_min'] == pytest.approx(0.5 / 3.375)
         assert loop['lambda_max'] == pytest.approx(1.5 / 0.125)
+
+
+def test_a_moved_model_mass_moves_the_ratio_range_by_its_scale():
+    """model_mass_position p: M_hat is (1 + p u) times the centre's, so every plant's lambda is
+    that much larger; the range of the box's corners, computed directly from the moved model."""
+    p = dict(node_params(CONFIG / 'robust.yaml', 'controller'), model_mass_position=1.5)
+    rates = level_rates(p)
+    loop = corrected_link_loop(p, rates, rates['_'])
+    b_hat = 20.0 / 1.75                                   # K_bar_T_hat / (m_hat L^2), L = 1 m
+    corners = [(kt / (m * L * L)) / b_hat for kt in (10.0, 30.0) for m in (0.5, 1.5)
+               for L in (0.5, 1.5)]
+    assert loop['lambda_min'] == pytest.approx(min(corners))
+    assert loop['lambda_max'] == pytest.approx(max(corners))
