@@ -16,12 +16,15 @@
 # long link (1.25 m and more) the rebuilt model takes a link mass heavier than the box's
 # heaviest (length_plan_mass_positions; the bounds stay on the box): the fall cannot measure the
 # mass, and the heavy plants need it (243 -> 250 plants).
-# load_split torque fits each spring over the start-up (core/motor_fit.py) and then shares the
-# load in equal torques instead of equal windups, so that a soft actuator left after a stiff one
-# fails has to double its torque, not quadruple it (238 -> 243 plants).
-# check_issue3: 250 of the 276 plants meet every robustness figure (all 20 random) and none
-# diverges; the worst plant stays within 0.59 rad (both actuators) and 0.30 rad (after the
-# failure). Without the length measurement 231 (worst 0.48 and 0.60 rad), and without any
+# load_split travel fits each spring over the start-up (core/motor_fit.py) and then shares the
+# load in torques inverse to the springs instead of equal windups: the actuator left after
+# either one fails adds the same windup, the load over K_bar_1 + K_bar_2 (equal windups: a soft
+# actuator left after a stiff one quadruples its torque; equal torques, load_split torque:
+# doubles it, 238 -> 243 plants; equal travel 250 -> 252, with the anti-windup counting no
+# deficit of an actuator that breaks its motor equation before it counts as failed).
+# check_issue3: 252 of the 276 plants meet every robustness figure (all 20 random) and none
+# diverges; the worst plant stays within 0.59 rad (both actuators) and 0.035 rad (after the
+# failure: that figure holds on all 276). Without the length measurement 231 (worst 0.48 and 0.60 rad), and without any
 # torque limit as well 268 of 276 (the largest command over [1, 10] s 869 N m; regressor_sigma
 # removed spikes of 6736 N m).
 # Nominal max |e_L| over [1, 10] s is 4.1e-3 rad (the plan's tail, <= 0.01 rad after 1 s) and
@@ -73,7 +76,7 @@ controller:
     command_limit_Nm: [50.0, 50.0]  # the actuators' rating: commands clipped to it (the plant's limit)
     anti_windup: true              # deficits at that limit drive the model-recovery anti-windup
     failure_share_s: 1.5           # a failed actuator's share of u_L (3.7) moves to the other over 1.5 s
-    load_split: torque             # springs fitted over the start-up; shares of equal torques after it
+    load_split: travel             # springs fitted over the start-up; torques inverse to the springs after it
     alpha_per_s: 40.0              # r_L = alpha e_L + de_L (3.2) [1/s]
     k_L: 3.0                       # link slope S_L = (k_L gamma_2 + 2 x 0.5) / 10 = 0.61 rad per rad/s
     k_eta: [45.0, 45.0]

@@ -234,7 +234,7 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
                                 if cp['identify_link_length'] else '') + ')')
     if cp['identify_link_length']:
         print(f'  {length_measurements(cp, plants)}')
-    if cp['load_split'] == 'torque':
+    if cp['load_split'] != 'windup':
         print(f'  {spring_fits(cp, plants, workers)}')
     scales = {name: {k: np.round(v, 3).tolist() for k, v in s.items()} for name, _, s in plants}
     if verbose:
@@ -308,10 +308,10 @@ def length_measurements(cp: Mapping, plants) -> str:
 
 
 def _spring_fit_error(p: Mapping, cp: Mapping) -> tuple[float, float, float, bool]:
-    """load_split 'torque': after a run of the start-up (both actuators), the largest relative
-    error of the law's fitted K_bar_i / K_bar_hat_i against the plant's, the largest ratio of an
-    error to its bound (core/motor_fit.py), the largest bound relative to the fitted spring,
-    and whether every fit was taken."""
+    """load_split 'torque' or 'travel': after a run of the start-up (both actuators), the
+    largest relative error of the law's fitted K_bar_i / K_bar_hat_i against the plant's, the
+    largest ratio of an error to its bound (core/motor_fit.py), the largest bound relative to
+    the fitted spring, and whether every fit was taken."""
     from rlfj_sim.offline import lockstep, setup
     plant, law, _ = setup(p, cp)
     lockstep(plant, law, int(round(cp['startup_s'] / plant.dt)) + 1, lambda *a: None)
@@ -326,15 +326,16 @@ def _spring_fit_error(p: Mapping, cp: Mapping) -> tuple[float, float, float, boo
 
 
 def spring_fits(cp: Mapping, plants, workers: int) -> str:
-    """load_split 'torque': how well the start-up's fit (core/motor_fit.py) finds each
-    plant's springs, and how its error compares with the bound it gives (single runs of the
-    start-up)."""
+    """load_split 'torque' or 'travel': how well the start-up's fit (core/motor_fit.py) finds
+    each plant's springs, and how its error compares with the bound it gives (single runs of
+    the start-up)."""
     from rlfj_sim.pool import ordered_map
     rows = list(ordered_map(partial(_spring_fit_error, cp=cp), [p for _, p, _ in plants],
                             workers))
     errors, to_bound, widths, taken = (np.array(c) for c in zip(*rows))
     worst = int(np.argmax(errors))
-    return (f'springs fitted over the start-up (load_split torque) on {len(plants)} plants: '
+    return (f'springs fitted over the start-up (load_split {cp["load_split"]}) on '
+            f'{len(plants)} plants: '
             f'K_bar_i / K_bar_hat_i within {errors[worst]:.2g} relative of the plant\'s '
             f'(largest on {plants[worst][0]}); every error at most {to_bound.max():.2g} of its '
             f'bound, the bounds at most {widths.max():.2g} of the fitted spring; taken on '
@@ -460,8 +461,8 @@ def failure_split(cp: Mapping, plants, workers: int) -> tuple[str, list]:
     """Which plants that miss the failure figure could meet it at all after the config's share
     of the load? failure_bound's verdict for each (actuator 1 alone within the plant's limit,
     |e_L| <= 5e-2 rad on [4, 5] s, from exact tracking with equal windups (3.7), or equal
-    torques with load_split 'torque', when actuator 2 fails at 3 s). Returns (the line, the
-    names shown impossible)."""
+    torques with load_split 'torque', or torques inverse to the springs with 'travel', when
+    actuator 2 fails at 3 s). Returns (the line, the names shown impossible)."""
     from rlfj_sim.failure_bound import failure_verdict, split_text
     from rlfj_sim.verdicts import counted_verdicts
     counts, impossible, limit = counted_verdicts(partial(failure_verdict, cp=cp), plants,

@@ -19,10 +19,12 @@ a controller whose windups follow (3.7) and which tracks is near it (within the 
 figure, |e_L| <= 2e-2 rad), not exactly at it, so the verdict is that of the ideal tracking
 state. It says nothing of a controller that shares the load unequally before the failure (one
 that put the whole load on actuator 1 from the start would lose nothing at the failure),
-except for the one the config's ``load_split: torque`` makes: for it the tracking state has
+except for the ones the config's ``load_split`` makes: with 'torque' the tracking state has
 equal torques, K_bar_1 z_1 = K_bar_2 z_2 (core/shares.py's balanced_shares with the fitted
 springs, taken as exact), so actuator 1's torque has to grow 2 times, not (K_bar_1 + K_bar_2) /
-K_bar_1.
+K_bar_1; with 'travel' the torques are in inverse proportion to the springs, so it grows
+(K_bar_1 + K_bar_2) / K_bar_2 times and its windup by the same (K_bar_1 + K_bar_2)^-1 of the
+load whichever actuator fails.
 
 ``python -m rlfj_sim.failure_bound [--config config/robust.yaml] [--only NAME,...]`` prints the
 verdict for the nominal plant, check_issue3's 20 seeded plants and the 256 corners (or the ones
@@ -54,7 +56,9 @@ def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
     (5.2) exactly with equal windups z_1 = z_2 = z (3.7), z_i = q_mi - q / gamma_i (3.5): from
     (2.1) with the link disturbance T_L (5.3), (K_bar_1 + K_bar_2) z = M ddq_d + m g L sin q_d
     + T_L(t), and its time derivative for the windup rate. With ``cp``'s load_split 'torque'
-    the windups carry equal torques instead, z_i = (K_bar_1 + K_bar_2) z / (2 K_bar_i)."""
+    the windups carry equal torques instead, z_i = (K_bar_1 + K_bar_2) z / (2 K_bar_i), and
+    with 'travel' torques in inverse proportion to the springs, z_i = (K_bar_1 + K_bar_2) z /
+    (K_bar_i^2 (1 / K_bar_1 + 1 / K_bar_2))."""
     require_sin_link(pp, 'failure_bound')
     model = model_from_params(pp)
     a, w, c = cp['qd_amplitude_rad'][0], cp['qd_frequency_rad_s'][0], cp['qd_offset_rad'][0]
@@ -67,8 +71,13 @@ def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
     z = (M * ddq + mgl * math.sin(q) + AL * math.sin(wL * t)) / KT
     dz = (M * dddq + mgl * math.cos(q) * dq + AL * wL * math.cos(wL * t)) / KT
     g1, g2 = float(model.act1.gamma[0]), float(model.act2.gamma[0])
-    if cp.get('load_split', 'windup') == 'torque':
-        f1, f2 = (KT / (2.0 * float(a.K_bar[0])) for a in (model.act1, model.act2))
+    K1, K2 = float(model.act1.K_bar[0]), float(model.act2.K_bar[0])
+    split = cp.get('load_split', 'windup')
+    if split == 'torque':
+        f1, f2 = KT / (2.0 * K1), KT / (2.0 * K2)
+    elif split == 'travel':
+        S = 1.0 / K1 + 1.0 / K2
+        f1, f2 = KT / (K1 * K1 * S), KT / (K2 * K2 * S)
     else:
         f1 = f2 = 1.0
     return (q, dq, q / g1 + f1 * z, dq / g1 + f1 * dz, q / g2 + f2 * z, dq / g2 + f2 * dz)
@@ -76,8 +85,9 @@ def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
 
 def split_text(cp: Mapping) -> str:
     """How the tracking state of :func:`tracking_state` shares the load, for ``cp``."""
-    return ('equal torques (load_split torque)' if cp.get('load_split', 'windup') == 'torque'
-            else 'equal windups (3.7)')
+    return {'torque': 'equal torques (load_split torque)',
+            'travel': 'torques in inverse proportion to the springs (load_split travel)'
+            }.get(cp.get('load_split', 'windup'), 'equal windups (3.7)')
 
 
 def failure_verdict(pp: Mapping, cp: Mapping, t_fail: float = T_FAIL, t_on: float = T_ON,

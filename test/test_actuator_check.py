@@ -1,7 +1,8 @@
 """The actuator check (rlfj_control/core/actuator_check.py): no working actuator of a plant in
 the box is taken for failed, even one held at the limit for seconds; actuator 2 failing
-unnoticed at 3 s is found within 0.1 s; and the anti-windup, told so, keeps the failure run
-that it would spoil with the failed actuator's commands taken for deficits."""
+unnoticed at 3 s is found within 0.1 s, and is suspect from the first period that breaks the
+rule; and the anti-windup, told so, keeps the failure run that it would spoil with the failed
+actuator's commands taken for deficits, also in the samples before it counts as failed."""
 import numpy as np
 import pytest
 
@@ -73,6 +74,43 @@ def test_a_rotor_that_gets_its_command_keeps_the_rule_and_one_that_gets_none_bre
         X[3] += u / model.act1.J[0] * dt
     assert not check.failed[0, 0] and check.failed[1, 0]
     assert check.failed_at[1, 0] == pytest.approx(2 * dt)     # broken over [0, 2 ms]
+
+
+def test_a_rotor_that_breaks_the_rule_is_suspect_before_it_counts_as_failed():
+    model = model_from_params(CP)
+    check = ActuatorCheck(model, Box.from_params(CP), 0.1, hold_s=0.002)
+    X = np.zeros((6, 1))
+    X[0] = X[2] = X[4] = np.pi / 2
+    assert check.suspect is None                # nothing tested yet
+    for k in range(2):                          # rotor 2 gets none of its 40 N m
+        check.update(k * 1e-3, X.copy(), np.array([[0.0], [40.0]]))
+    assert check.suspect[:, 0].tolist() == [False, True]
+    assert check.failed[:, 0].tolist() == [False, False]
+
+
+def test_the_deficit_of_a_suspect_actuator_is_not_counted():
+    """corner+++--+-+, actuator 2 failing at 3 s: its loop reaches the limit before the check
+    counts it as failed. Over those samples xi only decays, xi_k+1 = Ad xi_k: the deficit of
+    an actuator whose rotor does not answer its command is not taken for torque the link got
+    (with it counted, v = K xi drove actuator 1 too)."""
+    plant, law, _ = setup(dict(corner('+++--+-+'), duration_s=3.05), CP,
+                          paper_failure(PP['joints']))
+    rows = []                     # the law's anti-windup is rebuilt with the measured length
+
+    def observe(k, p, out):
+        xi = law.anti_windup.xi
+        rows.append((p.t, None if xi is None else xi.copy(), abs(float(out.u_m[1][0]))))
+    lockstep(plant, law, 3050, observe)
+    t_failed = float(law.actuator_check.failed_at[1, 0])
+    assert 3.0 < t_failed < 3.05
+    window = [k for k, r in enumerate(rows) if 3.0 < r[0] < t_failed - 1e-9]
+    assert max(rows[k][2] for k in window) == 50.0           # at the limit, not yet failed
+    assert rows[window[0] - 1][1] is not None                # xi left from the start-up
+    Ad = law.anti_windup.gains(3)[1]                         # both channels: not yet failed
+    for k in window:
+        before, after = rows[k - 1][1], rows[k][1]
+        assert (after is None) if before is None else np.allclose(after, before @ Ad.T,
+                                                                  rtol=1e-12, atol=1e-15)
 
 
 def test_the_anti_windup_told_of_the_failure_keeps_the_failure_run():

@@ -1,5 +1,6 @@
 """The failure-recovery bound (rlfj_sim.failure_bound): from exact tracking with equal windups
-(or equal torques, load_split 'torque'), actuator 2 failing at 3 s, what actuator 1 alone needs
+(or equal torques, load_split 'torque', or equal travel, 'travel'), actuator 2 failing at 3 s,
+what actuator 1 alone needs
 to keep |e_L| <= 5e-2 rad from 4 s."""
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from conftest import CONFIG
 
 @pytest.fixture(scope='module')
 def robust():
-    """robust.yaml with the paper's split (3.7): its load_split 'torque' in the last tests."""
+    """robust.yaml with the paper's split (3.7): the other load_split in the last tests."""
     return node_params(CONFIG / 'robust.yaml', 'plant'), dict(
         node_params(CONFIG / 'robust.yaml', 'controller'), load_split='windup')
 
@@ -93,19 +94,22 @@ def test_a_plant_where_the_simplex_reports_numerical_trouble_gets_its_verdict(ro
 
 
 @pytest.mark.parametrize('t', [0.4, 3.0])
-def test_with_equal_torques_the_tracking_state_splits_the_same_load_by_the_springs(robust, t):
-    """load_split 'torque': K_bar_1 z_1 = K_bar_2 z_2, their sum (and its rate) the equal-windup
-    state's, the link state the same."""
+@pytest.mark.parametrize('split, power', [('torque', 1), ('travel', 2)])
+def test_a_split_of_the_load_shares_the_same_torque_as_equal_windups(robust, split, power, t):
+    """load_split 'torque': equal torques, K_bar_1 z_1 = K_bar_2 z_2; 'travel': torques in
+    inverse proportion to the springs, K_bar_1^2 z_1 = K_bar_2^2 z_2 (and so their rates); the
+    sum of the torques and its rate the equal-windup state's, the link state the same."""
     pp, cp = robust
     corner = dict((n, p) for n, p, _ in corner_plants(pp, Box.from_params(cp)))['corner+++-+--+']
     model = model_from_params(corner)
     K1, K2 = float(model.act1.K_bar[0]), float(model.act2.K_bar[0])
-    x = np.array(tracking_state(corner, dict(cp, load_split='torque'), t))
+    x = np.array(tracking_state(corner, dict(cp, load_split=split), t))
     w = np.array(tracking_state(corner, cp, t))
     z1, z2 = model.windup(x[0], x[2], x[4])
     dz1, dz2 = model.windup(x[1], x[3], x[5])
-    zw = model.windup(w[0], w[2], w[4])[0]
-    assert K1 != K2 and K1 * z1 == pytest.approx(K2 * z2, rel=1e-14)
+    zw, dzw = model.windup(w[0], w[2], w[4])[0], model.windup(w[1], w[3], w[5])[0]
+    assert K1 != K2 and K1 ** power * z1 == pytest.approx(K2 ** power * z2, rel=1e-14)
+    assert K1 ** power * dz1 == pytest.approx(K2 ** power * dz2, rel=1e-12)
     assert K1 * z1 + K2 * z2 == pytest.approx((K1 + K2) * zw, rel=1e-14)
-    assert K1 * dz1 == pytest.approx(K2 * dz2, rel=1e-12)
+    assert K1 * dz1 + K2 * dz2 == pytest.approx((K1 + K2) * dzw, rel=1e-12)
     assert x[:2].tolist() == w[:2].tolist()

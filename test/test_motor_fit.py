@@ -1,5 +1,6 @@
-"""Equal torques from the springs fitted over the start-up (parameter load_split 'torque',
-rlfj_control/core/motor_fit.py and core/shares.py's balanced_shares), with robust.yaml."""
+"""Equal torques and equal travel from the springs fitted over the start-up (parameter
+load_split 'torque', 'travel'; rlfj_control/core/motor_fit.py and core/shares.py's
+balanced_shares), with robust.yaml (load_split 'travel')."""
 import numpy as np
 import pytest
 
@@ -20,6 +21,7 @@ from conftest import CONFIG
 PP = node_params(CONFIG / 'robust.yaml', 'plant')
 CP = node_params(CONFIG / 'robust.yaml', 'controller')
 WINDUP = validate(CONTROLLER_PARAMS, dict(CP, load_split='windup'))
+TORQUE = validate(CONTROLLER_PARAMS, dict(CP, load_split='torque'))
 
 
 def corner(name):
@@ -46,6 +48,30 @@ def test_balanced_shares_give_equal_plant_torques_and_keep_the_models_sum():
     assert np.allclose(balanced_shares(equal, np.array([[0.5], [1.5]])), [[1.5], [0.5]])
 
 
+def test_equal_travel_shares_put_the_torques_in_inverse_proportion_to_the_springs():
+    """'travel': K_bar_1 tau_1 = K_bar_2 tau_2 with tau_i = kappa_i K_bar_hat_i s_i, so the
+    windup the one left adds when the other fails, tau_k / K_bar_i, is tau_T / (K_bar_1 +
+    K_bar_2) for either; the model's sum kept; equal springs give the paper's split."""
+    rng = np.random.default_rng(8)
+    K = rng.uniform(5.0, 20.0, (2, 3))
+    kappa = rng.uniform(0.5, 1.5, (2, 3))
+    s = balanced_shares(K, kappa, 'travel')
+    Kt = kappa * K
+    tau = Kt * s
+    assert np.allclose(Kt[0] * tau[0], Kt[1] * tau[1], rtol=1e-14)
+    assert np.allclose(tau[1] / Kt[0], tau.sum(axis=0) / Kt.sum(axis=0), rtol=1e-14)
+    assert np.allclose(tau[0] / Kt[1], tau.sum(axis=0) / Kt.sum(axis=0), rtol=1e-14)
+    assert np.allclose((s * K).sum(axis=0), K.sum(axis=0), rtol=1e-14)
+    equal = np.array([[10.0], [10.0]])
+    assert np.allclose(balanced_shares(equal, np.array([[0.7], [0.7]]), 'travel'), 1.0,
+                       rtol=1e-15)
+    # a soft actuator 1 (K x0.5) and a stiff 2 (x1.5): torques 3 : 1 (equal torques: 1.5, 0.5)
+    assert np.allclose(balanced_shares(equal, np.array([[0.5], [1.5]]), 'travel'),
+                       [[1.8], [0.2]], rtol=1e-14)
+    assert np.allclose(balanced_shares(np.array([[20.0], [10.0]]), np.ones((2, 1)), 'travel'),
+                       [[0.5], [2.0]], rtol=1e-14)
+
+
 def test_the_base_is_returned_to_without_a_failure_and_left_for_the_failover():
     sched = ShareSchedule(np.array([[10.0], [10.0]]), 1.0)
     ok, failed = np.array([[False], [False]]), np.array([[False], [True]])
@@ -64,16 +90,18 @@ def test_the_base_is_returned_to_without_a_failure_and_left_for_the_failover():
 def test_the_start_up_fit_finds_each_springs_stiffness(name):
     """Over the 1.3 s start-up of robust.yaml the fit of (2.2)-(2.3) gives K_bar_i / K_bar_hat_i
     within 1 % on corners whose springs are 0.5 and 1.5 x the model's, either way round; the
-    shares then move to the equal-torque ones over failure_share_s."""
+    shares then move to the equal-travel ones (its load_split) over failure_share_s."""
     p = corner(name)
     plant, law, _ = setup(dict(p, duration_s=3.0), CP)
     lockstep(plant, law, 3000, lambda *a: None)
     fit = law.motor_fit.kappa()
     assert np.allclose(fit, kappa_true(p), rtol=0.01), (fit, kappa_true(p))
     s = law.shares.at(3.0)[0]
-    assert np.allclose(s, balanced_shares(law.Kbar, fit), rtol=1e-12)
-    assert np.allclose(s * kappa_true(p), s[::-1] * kappa_true(p)[::-1], rtol=0.02)
+    assert np.allclose(s, balanced_shares(law.Kbar, fit, 'travel'), rtol=1e-12)
+    k = kappa_true(p)
+    assert np.allclose(s * k * k, s[::-1] * k[::-1] * k[::-1], rtol=0.04)   # K_1 tau_1 = K_2 tau_2
     assert law.split_note.startswith('springs fitted from t = 0.000 s'), law.split_note
+    assert 'equal travel' in law.split_note, law.split_note
     assert 'joint 1 over 1.3 s' in law.split_note, law.split_note   # taken at the window's end
     ratio, bound = law.motor_fit.relative()                  # the error within its bound
     assert (np.abs(ratio - kappa_true(p)) <= bound).all() and (bound < 0.5).all(), (ratio, bound)
@@ -127,6 +155,19 @@ def test_a_fit_that_stays_wider_than_the_box_is_not_taken():
     assert fit.kappa().tolist() == [[1.0], [1.0]]
 
 
+def test_equal_travel_lets_a_soft_actuator_take_over_from_a_stiff_one_within_the_figures():
+    """corner+++--+-+ (m, L, J_1 x1.5, soft K_1 x0.5, stiff K_2 x1.5, B_2 x1.5): with equal
+    torques actuator 1 has to double its torque when actuator 2 fails at 3 s, a windup step of
+    half the load over K_bar_1, and reaches the limit (until 3.2 s; 0.11 rad over [4, 10] s);
+    with equal travel it carries 3/4 of the load before, the step is a quarter of the load over
+    K_bar_1, and every figure holds (docs/design.md section 4, "Equal travel")."""
+    p = corner('corner+++--+-+')
+    torque = scenario(p, TORQUE, True)
+    travel = scenario(p, CP, True)
+    assert torque['last_at_limit_s'] > 3.0 and torque['max_e_4_10'] > 5e-2, torque
+    assert travel['last_at_limit_s'] < 1.0 and travel['max_e_4_10'] <= 5e-2, travel
+
+
 def test_equal_torques_keep_the_soft_actuator_off_the_limit_after_the_stiff_one_fails():
     """corner++-----+ (m, L x1.5, soft K_1 x0.5, stiff K_2 x1.5): with the paper's split actuator
     2 carries 3/4 of the load, and when it fails at 3 s u_m1 reaches the 50 N m limit (until
@@ -136,7 +177,7 @@ def test_equal_torques_keep_the_soft_actuator_off_the_limit_after_the_stiff_one_
     the limit here too."""
     p = corner('corner++-----+')
     central = {'length_plan_mass_positions': [0.0, 0.0]}
-    torque = scenario(p, dict(CP, **central), True)
+    torque = scenario(p, dict(TORQUE, **central), True)
     windup = scenario(p, dict(WINDUP, **central), True)
     assert windup['last_at_limit_s'] > 3.0, windup
     assert torque['last_at_limit_s'] < 1.0 and torque['max_e_4_10'] <= 5e-2, torque
@@ -144,7 +185,7 @@ def test_equal_torques_keep_the_soft_actuator_off_the_limit_after_the_stiff_one_
 
 def test_torque_needs_the_shares_and_a_start_up():
     for bad in ({'failure_share_s': 0.0}, {'startup_s': 0.0}):
-        with pytest.raises(ParameterError, match="'torque' needs failure_share_s > 0"):
+        with pytest.raises(ParameterError, match="'torque' and 'travel' need failure_share_s > 0"):
             validate(CONTROLLER_PARAMS, dict(CP, **bad))
 
 
@@ -191,5 +232,6 @@ def test_a_fit_over_steady_tracking_goes_on_until_it_says_more_than_the_box():
     ratio, bound = fit.relative()
     assert (np.abs(ratio - kappa_true(p)) <= bound).all() and (bound <= 0.5).all(), (ratio, bound)
     assert np.allclose(law.shares.base, balanced_shares(law.Kbar, fit.kappa()), rtol=1e-12)
+    assert 'equal torques' in law.split_note, law.split_note
     assert law.split_note.startswith('springs fitted from t = 2.000 s'), law.split_note
     assert f'joint 1 over {took:.3g} s' in law.split_note, law.split_note

@@ -164,7 +164,7 @@ def test_robust_config_over_ros_finds_the_failed_actuator_as_offline(tmp_path_fa
     """config/robust.yaml (its link-length measurement, anti-windup and actuator check run
     inside the controller node) on a plant with a 1.4 m link, 4 s with actuator 2 failing at
     3 s: the ROS lockstep run equals the offline run, the controller logs the length it
-    measured and the springs it fitted (load_split torque), and logs, once, that actuator 2
+    measured and the springs it fitted (load_split travel), and logs, once, that actuator 2
     does not deliver, at the time the offline check finds it (within 0.1 s of the failure)."""
     folder = tmp_path_factory.mktemp('robust')
     params = shortened('robust.yaml', 4.0, folder)

@@ -79,6 +79,15 @@ class ActuatorCheck:
         self.failed = None      # (2, ..., n) bool once a sample period has been tested
         self.failed_at = None   # (2, ..., n) [s]: when it counted as failed (nan: it did not)
 
+    @property
+    def suspect(self) -> np.ndarray | None:
+        """(2, ..., n) bool: failed, or breaking the rule over the last period tested (not yet
+        for hold_s); None until a period has been tested (by this check or by the one it
+        continues, :meth:`take_state`)."""
+        if self.failed is None or self._broken is None:
+            return self.failed
+        return self.failed | self._broken.reshape(self.failed.shape)
+
     def take_state(self, other: 'ActuatorCheck') -> None:
         """Continue ``other``'s test (a run-time parameter change, law.continue_from): what it
         found failed stays failed."""

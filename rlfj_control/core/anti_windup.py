@@ -28,7 +28,12 @@ An actuator that fails unnoticed (the paper's scenario, 3 s) leaves its loop com
 limit while its rotor gets nothing; counted as a deficit, that command would be taken for torque
 the link had got. :class:`.actuator_check.ActuatorCheck` tells which actuators deliver: a failed
 one's deficit is not counted, and from then on K and the model copy are those of the actuators
-that are left (B without the failed columns).
+that are left (B without the failed columns). Nor is the deficit of one that breaks the check's
+rule but has not yet done so for hold_s (``suspect``): in the paper's scenario the failed
+actuator's loop reaches the limit within 10 ms, before it counts as failed at 20 ms; counted,
+that deficit reached the actuator left through v = K xi as well, and on the m+ L+ K1+ K2-
+corners with load_split travel the failure figure was 0.052 rad with it, 0.035 rad without
+(docs/design.md section 4, "Equal travel").
 """
 from __future__ import annotations
 
@@ -178,15 +183,15 @@ class ModelRecoveryAntiWindup:
     def command(self, out) -> None:
         """Turn the law's output ``out`` (LawOutput for the states x + xi) into the command
         sent: u = sat(u_c + K xi); advance xi by one period with the deficit of the actuators
-        that deliver (``check``'s verdict before this sample's command); e_L, de_L back to the
-        measured ones."""
+        that deliver (``check``'s verdict before this sample's command: neither failed nor
+        suspect); e_L, de_L back to the measured ones."""
         pair = command_pair(out.u_m)                                            # (2, ..., n)
         if self.xi is None:
             rating = self.rating.reshape((2,) + (1,) * (pair.ndim - 1))
             over = np.abs(pair) > rating
-            failed = None if self.check is None else self.check.failed
-            if not (over if failed is None else over & ~failed).any():
-                if over.any():     # only failed actuators beyond the rating: clipped, no deficit
+            suspect = None if self.check is None else self.check.suspect
+            if not (over if suspect is None else over & ~suspect).any():
+                if over.any():     # only suspect ones beyond the rating: clipped, no deficit
                     sent = np.minimum(np.maximum(pair, -rating), rating)
                     shape = np.shape(out.u_m[0])
                     out.u_m = tuple(sent[i].reshape(shape) for i in (0, 1))
@@ -200,9 +205,9 @@ class ModelRecoveryAntiWindup:
             out.e_L = out.e_L + xi_q
             out.de_L = out.de_L + xi_dq
         delta = u - sent
-        failed = None if self.check is None else self.check.failed
-        if failed is not None:          # no deficit from an actuator that does not deliver
-            delta = np.where(np.concatenate((failed[0], failed[1]), axis=-1), 0.0, delta)
+        suspect = None if self.check is None else self.check.suspect
+        if suspect is not None:         # no deficit from an actuator that does not deliver
+            delta = np.where(np.concatenate((suspect[0], suspect[1]), axis=-1), 0.0, delta)
         counting = np.any(delta != 0.0)
         if counting or self.xi is not None:
             xi = 0.0 if self.xi is None else _apply(Ad, self.xi)

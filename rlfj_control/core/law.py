@@ -472,7 +472,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
       (:mod:`.motor_fit`) give each spring relative to the model's, and the shares then move to
       the ones of equal torques (:func:`.shares.balanced_shares`) instead of the paper's equal
       windups, whose torques K_bar_i z_i (4.2) follow the springs; ``split_note`` says what was
-      fitted.
+      fitted. ``load_split: travel``: the same fit, and shares whose torques are in inverse
+      proportion to the springs (equal travel: the one left after either fails has the same
+      windup to add).
 
     Shapes: one sample's states are (..., n) with any leading batch axes (none for one run);
     per-actuator quantities (..., 2, n) (actuator axis before the joint axis); gains of batch
@@ -549,7 +551,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
         self.actuator_check = None  # ActuatorCheck (anti_windup or failure_share_s) or None
         self.anti_windup = None  # ModelRecoveryAntiWindup (parameter anti_windup) or None
         self.shares = None      # ShareSchedule (parameter failure_share_s) or None: s_i = 1
-        self.motor_fit = None   # MotorFit (load_split 'torque') or None
+        self.motor_fit = None   # MotorFit (load_split 'torque' or 'travel') or None
+        self.split = 'windup'   # load_split
         self.split_note = None  # what the fit gave and the shares it set (for the log)
         kernel.warm_up()        # compiled (or loaded) now, not at the loop's first sample
 
@@ -581,7 +584,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                 p['command_limit_Nm'], law.actuator_check)
         if p['failure_share_s'] > 0.0:
             law.shares = ShareSchedule(law.Kbar, p['failure_share_s'])
-        if p['load_split'] == 'torque':
+        if p['load_split'] != 'windup':
+            law.split = p['load_split']
             law.motor_fit = MotorFit(law.nominal, p['startup_s'], p['T_m_bound_Nm'],
                                      [box.rel('K1_Nm_per_rad'), box.rel('K2_Nm_per_rad')])
         return law
@@ -765,17 +769,19 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
             check.update(t, X_measured, sent)
             fit = self.motor_fit
             if fit is not None and fit.update(t, X_measured, sent, check.failed):
-                self._balance()                   # a verdict of the fit: equal torques
+                self._balance()                   # a verdict of the fit: the split's shares
             if self.shares is not None and check.failed is not None:
                 self.shares.retarget(t, check.failed)         # from the next sample on
         return law_out
 
     def _balance(self) -> None:
-        """The shares of equal torques for the springs fitted (K_bar_i / K_bar_hat_i, core/
+        """The shares of load_split for the springs fitted (K_bar_i / K_bar_hat_i, core/
         motor_fit.py) on the joints whose fit has its verdict, from the next sample on
-        (load_split 'torque', core/shares.py); 1 on the others, as before any base."""
+        (load_split 'torque' or 'travel', core/shares.py); 1 on the others, as before any
+        base."""
         fit = self.motor_fit
-        base = np.where(fit.decided()[None], balanced_shares(self.Kbar, fit.kappa()), 1.0)
+        base = np.where(fit.decided()[None], balanced_shares(self.Kbar, fit.kappa(), self.split),
+                        1.0)
         self.shares.set_base(base)
         if fit.done and base.ndim == 2:           # one run: the note for the node's log
             self.split_note = self._split_text(base)
@@ -794,8 +800,9 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                               f"model's springs kept, s_i {base[0, j]:.3g}, {base[1, j]:.3g}")
                 continue
             fitted = ', '.join(f'{ratio[i, j]:.3g} +/- {bound[i, j]:.2g}' for i in (0, 1))
+            what = 'equal torques' if self.split == 'torque' else 'equal travel'
             joints.append(f'joint {j + 1} over {took}, K_bar_i / K_bar_hat_i {fitted}: s_i for '
-                          f'equal torques {base[0, j]:.3g}, {base[1, j]:.3g}')
+                          f'{what} {base[0, j]:.3g}, {base[1, j]:.3g}')
         return (f'springs fitted from t = {fit.t0:.3f} s (actuator 1, 2; +/- the bound on the '
                 'error from T_m_bound; used clipped to the box): ' + '; '.join(joints)
                 + f' (shares over {self.shares.duration:g} s)')

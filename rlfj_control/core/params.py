@@ -431,14 +431,17 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               "are in proportion to the springs (Section IV). 'torque': the motor equations "
               '(2.2)-(2.3) fitted over the start-up (startup_s, core/motor_fit.py) give each '
               "spring's stiffness, and the shares s_i of (3.7) then move over failure_share_s "
-              'to the ones of equal torques (core/shares.py); a failed actuator\'s share still '
-              'goes to the other. Where the fit still says less than the box at the end of '
-              'the start-up (its error bound from T_m_bound wider than u_K K_bar_hat_i), it '
-              'goes on until it does, for at most MAX_WINDOWS windows (core/motor_fit.py); a '
+              "to the ones of equal torques (core/shares.py). 'travel': fitted the same way, "
+              'the shares then give torques in inverse proportion to the springs, so that the '
+              'actuator left after either one fails has the same windup to add (core/shares.py). '
+              "A failed actuator's share still goes to the other. Where the fit still says "
+              'less than the box at the end of the start-up (its error bound from T_m_bound '
+              'wider than u_K K_bar_hat_i), it goes on until it does, for at most MAX_WINDOWS '
+              'windows (core/motor_fit.py); a '
               "joint whose actuator failed in the window, or whose fit never narrows, keeps the "
               "model's springs. The log says what was fitted, over how long, or why not.",
-              choices=('windup', 'torque'),
-              extra_rule="'torque' needs failure_share_s > 0 and startup_s > 0",
+              choices=('windup', 'torque', 'travel'),
+              extra_rule="'torque' and 'travel' need failure_share_s > 0 and startup_s > 0",
               needs=lambda v, p: v == 'windup' or (p['failure_share_s'] > 0.0
                                                    and p['startup_s'] > 0.0)),
     ParamSpec('change_fade_s', 'double', 0.1, 's',

@@ -1,5 +1,6 @@
 """The actuators' shares of u_L in (3.7), moved to the ones left when one fails (parameter
-``failure_share_s``), and set for equal torques from the fitted springs (``load_split: torque``).
+``failure_share_s``), and set for equal torques or equal travel from the fitted springs
+(``load_split: torque``, ``travel``).
 
 The paper splits the link's windup demand equally: eta_i = 1/2 u_L - z_i (3.7), so that each
 actuator "is providing approximately its share of the desired control torque" (3.6). With
@@ -42,6 +43,20 @@ the measured windups back with a gain other than 1: failover shares made from th
 springs, K_bar_T / K_bar_1 = 4 for a soft actuator 1 left, lost the link in scratch runs). They
 are the base the schedule returns to when no actuator of a joint is failed; a failure moves to
 the failover shares as above.
+
+Equal travel (``load_split: travel``): when actuator k fails, the one left, i, has to add the
+failed one's torque tau_k, a windup step tau_k / K_bar_i, and the failed rotor, let go, gives
+the link tau_k back as an oscillation through its spring. Equal torques make that step
+tau_T / (2 K_bar_i), longer for a soft actuator left than for a stiff one by the ratio of the
+springs. Torques in inverse proportion to the springs, K_bar_1 tau_1 = K_bar_2 tau_2, make it
+tau_T / (K_bar_1 + K_bar_2) whichever actuator fails, and give the stiff actuator, whose
+failure a soft one would find the harder to take over, the smaller torque. The shares
+
+    s_i = K_bar_hat_T / (kappa_i K_bar_hat_i)^2 / sum_j 1 / (kappa_j^2 K_bar_hat_j)
+
+give kappa_i K_bar_hat_i s_i in inverse proportion to kappa_i K_bar_hat_i and keep
+sum_i s_i K_bar_hat_i = K_bar_hat_T as above; equal springs give 1 for either split
+(docs/design.md section 4, "Equal travel").
 """
 from __future__ import annotations
 
@@ -63,13 +78,19 @@ def failover_shares(kbar_hat: np.ndarray, failed: np.ndarray,
     return s if base is None else np.where(failed.any(axis=0), s, base)
 
 
-def balanced_shares(kbar_hat: np.ndarray, kappa: np.ndarray) -> np.ndarray:
-    """The shares s_i (2, ..., n) of equal torques (module docstring) for the springs
+def balanced_shares(kbar_hat: np.ndarray, kappa: np.ndarray, split: str = 'torque'
+                    ) -> np.ndarray:
+    """The shares s_i (2, ..., n) of equal torques (``split`` 'torque') or of equal travel
+    ('travel', torques in inverse proportion to the springs; module docstring) for the springs
     ``kappa`` (2, ..., n) = K_bar_i / K_bar_hat_i; ``kbar_hat`` (2, n): K_bar_hat_i (2.10).
-    kappa = 1 gives s_i = K_bar_hat_T / (2 K_bar_hat_i): 1 for equal model springs."""
+    kappa = 1 gives s_i = K_bar_hat_T / (2 K_bar_hat_i) for 'torque': 1 for equal model
+    springs, for either split."""
     kappa = np.asarray(kappa, float)
     K = np.asarray(kbar_hat, float).reshape((2,) + (1,) * (kappa.ndim - 2) + (-1,))
-    return (K[0] + K[1]) / (kappa * K * (1.0 / kappa).sum(axis=0))
+    if split == 'torque':
+        return (K[0] + K[1]) / (kappa * K * (1.0 / kappa).sum(axis=0))
+    Kt = kappa * K
+    return (K[0] + K[1]) / (Kt * Kt * (1.0 / (kappa * Kt)).sum(axis=0))
 
 
 def quintic(s: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
