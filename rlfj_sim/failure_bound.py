@@ -41,6 +41,7 @@ from typing import Mapping
 import numpy as np
 
 from rlfj_control.core.model import model_from_params
+from rlfj_control.core.shares import balanced_shares
 from rlfj_sim.startup_bound import Start, StartVerdict, require_sin_link, start_verdict
 
 #: the failure of issue 3's scenario and its figure: actuator 2 fails at T_FAIL [s]; |e_L| <=
@@ -71,15 +72,12 @@ def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
     z = (M * ddq + mgl * math.sin(q) + AL * math.sin(wL * t)) / KT
     dz = (M * dddq + mgl * math.cos(q) * dq + AL * wL * math.cos(wL * t)) / KT
     g1, g2 = float(model.act1.gamma[0]), float(model.act2.gamma[0])
-    K1, K2 = float(model.act1.K_bar[0]), float(model.act2.K_bar[0])
     split = cp.get('load_split', 'windup')
-    if split == 'torque':
-        f1, f2 = KT / (2.0 * K1), KT / (2.0 * K2)
-    elif split == 'travel':
-        S = 1.0 / K1 + 1.0 / K2
-        f1, f2 = KT / (K1 * K1 * S), KT / (K2 * K2 * S)
-    else:
+    if split == 'windup':
         f1 = f2 = 1.0
+    else:               # the split's shares for the plant's springs, fitted exactly (kappa 1)
+        K = np.array([model.act1.K_bar[:1], model.act2.K_bar[:1]], float)
+        f1, f2 = (float(f) for f in balanced_shares(K, np.ones((2, 1)), split)[:, 0])
     return (q, dq, q / g1 + f1 * z, dq / g1 + f1 * dz, q / g2 + f2 * z, dq / g2 + f2 * dz)
 
 
