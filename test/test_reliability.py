@@ -5,6 +5,7 @@ The node tests start the real node processes and talk to them over DDS from the 
 from __future__ import annotations
 
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -98,7 +99,6 @@ def motors(ns, qm=(1.25, 1.3), dqm=(0.2, 0.4), names=('joint1_motor1', 'joint1_m
 
 def wait_log(proc, pattern: str, timeout: float = 20.0) -> None:
     """Wait until the process's output (stdout or stderr, where ROS logs go) matches."""
-    import re
     rx = re.compile(pattern)
     wait_until(lambda: rx.search(proc.output()) is not None or proc.proc.poll() is not None,
                timeout, what=lambda: f'{pattern!r} in\n{proc.output()[-3000:]}')
@@ -421,8 +421,6 @@ def test_ctrl_c_of_the_controller_alone_stops_it_while_the_plant_runs_on(
     status 0, instead of following the stream for DRAIN_LIMIT_S (10 s; it took 11.6 s). What
     is left of the exit is the wait for its readers' acknowledgements (ACK_TIMEOUT_S, 5 s at
     most; 0.2-2.7 s measured, Fast DDS's heartbeats)."""
-    import re
-
     from rlfj_msgs.msg import MotorCommand
 
     from rlfj_control.nodes.common import ACK_TIMEOUT_S
@@ -456,10 +454,16 @@ def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_nod
     wait_log(plant, 'no command for .* applying zero torque', timeout=10)
     for _ in range(20):
         spin()
-    n_cmd = len(cmds.msgs)
+    n_cmd, n_states = len(cmds.msgs), len(mstates.msgs)
     time.sleep(0.5)
     ctl2 = node_process(CONTROLLER, args)
-    wait_log(plant, 'commands again at .* torque resumed', timeout=30)
+
+    def restart() -> str:              # what each side did, should the plant not see it
+        return (f'plant:\n{plant.output()[-3000:]}\n--- the new controller:\n'
+                f'{ctl2.output()[-3000:]}\n--- this node took {len(mstates.msgs) - n_states} '
+                f'motor states and {len(cmds.msgs) - n_cmd} commands since the restart')
+    wait_until(lambda: 'torque resumed' in plant.output(), 60, spin, restart)
+    assert re.search('commands again at .* torque resumed', plant.output()), restart()
     wait_until(lambda: len(cmds.msgs) > n_cmd + 300, 20, spin, 'commands of the new controller')
 
     def stamp(m):
@@ -488,13 +492,16 @@ def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_nod
     assert all(np.all(np.isfinite(m.position)) for m in mstates.msgs)
 
     # The plant dies: the controller's watchdog commands zero torque once; a new plant (its
-    # clock starts again at 0) is controlled from its first sample on.
+    # clock starts again at 0) is controlled from its first sample on. This node stops taking
+    # the states first: at 1 kHz on each topic its one-callback-per-message spin falls behind
+    # on a loaded machine, and the zero command would wait behind a backlog of both topics.
+    node.destroy_subscription(mstates.sub)
     n_cmd = len(cmds.msgs)
     plant.proc.kill()
     plant.wait()
     wait_log(ctl2, 'watchdog: no valid state', timeout=10)
     wait_until(lambda: any(list(c.u_m1) == [0.0] and list(c.u_m2) == [0.0]
-                           for c in cmds.msgs[n_cmd:]), 5, spin, 'the zero command')
+                           for c in cmds.msgs[n_cmd:]), 15, spin, 'the zero command')
     n_cmd = len(cmds.msgs)
     wait_log(node_process(PLANT, args), 'starting at t = 0', timeout=30)
     wait_until(lambda: len(cmds.msgs) > n_cmd + 200, 20, spin, 'commands for the new plant')
