@@ -41,7 +41,7 @@ from typing import Mapping
 import numpy as np
 
 from rlfj_control.core.model import model_from_params
-from rlfj_control.core.shares import balanced_shares
+from rlfj_control.core.shares import SPLITS, balanced_shares
 from rlfj_sim.startup_bound import Start, StartVerdict, require_sin_link, start_verdict
 
 #: the failure of issue 3's scenario and its figure: actuator 2 fails at T_FAIL [s]; |e_L| <=
@@ -83,9 +83,8 @@ def tracking_state(pp: Mapping, cp: Mapping, t: float) -> tuple:
 
 def split_text(cp: Mapping) -> str:
     """How the tracking state of :func:`tracking_state` shares the load, for ``cp``."""
-    return {'torque': 'equal torques (load_split torque)',
-            'travel': 'torques in inverse proportion to the springs (load_split travel)'
-            }.get(cp.get('load_split', 'windup'), 'equal windups (3.7)')
+    split = cp.get('load_split', 'windup')
+    return SPLITS[split] if split == 'windup' else f'{SPLITS[split]} (load_split {split})'
 
 
 def failure_verdict(pp: Mapping, cp: Mapping, t_fail: float = T_FAIL, t_on: float = T_ON,

@@ -72,6 +72,12 @@ def test_equal_travel_shares_put_the_torques_in_inverse_proportion_to_the_spring
                        [[0.5], [2.0]], rtol=1e-14)
 
 
+@pytest.mark.parametrize('split', ['windup', 'Travel', 'travle'])
+def test_balanced_shares_refuse_a_split_without_shares_and_name_it(split):
+    with pytest.raises(ValueError, match=f"'torque' or 'travel', got '{split}'"):
+        balanced_shares(np.array([[10.0], [10.0]]), np.ones((2, 1)), split)
+
+
 def test_the_base_is_returned_to_without_a_failure_and_left_for_the_failover():
     sched = ShareSchedule(np.array([[10.0], [10.0]]), 1.0)
     ok, failed = np.array([[False], [False]]), np.array([[False], [True]])

@@ -27,7 +27,7 @@ from .length_id import LengthPlans, fall_length, kept_length
 from .model import model_from_params, trig
 from . import law_kernel as kernel
 from .motor_fit import NOT_TAKEN, MotorFit
-from .shares import ShareSchedule, balanced_shares
+from .shares import SPLITS, ShareSchedule, balanced_shares
 from .startup import snap_plan
 from .trajectory import Sinusoid
 
@@ -800,9 +800,8 @@ class ModelDerivativeLaw(_CommandLimit, _GainRows):
                               f"model's springs kept, s_i {base[0, j]:.3g}, {base[1, j]:.3g}")
                 continue
             fitted = ', '.join(f'{ratio[i, j]:.3g} +/- {bound[i, j]:.2g}' for i in (0, 1))
-            what = 'equal torques' if self.split == 'torque' else 'equal travel'
             joints.append(f'joint {j + 1} over {took}, K_bar_i / K_bar_hat_i {fitted}: s_i for '
-                          f'{what} {base[0, j]:.3g}, {base[1, j]:.3g}')
+                          f'{SPLITS[self.split]} {base[0, j]:.3g}, {base[1, j]:.3g}')
         return (f'springs fitted from t = {fit.t0:.3f} s (actuator 1, 2; +/- the bound on the '
                 'error from T_m_bound; used clipped to the box): ' + '; '.join(joints)
                 + f' (shares over {self.shares.duration:g} s)')

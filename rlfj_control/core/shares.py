@@ -78,13 +78,20 @@ def failover_shares(kbar_hat: np.ndarray, failed: np.ndarray,
     return s if base is None else np.where(failed.any(axis=0), s, base)
 
 
+#: What each ``load_split`` shares equally, for logs and reports (the paper's is (3.7)).
+SPLITS = {'windup': 'equal windups (3.7)', 'torque': 'equal torques', 'travel': 'equal travel'}
+
+
 def balanced_shares(kbar_hat: np.ndarray, kappa: np.ndarray, split: str = 'torque'
                     ) -> np.ndarray:
     """The shares s_i (2, ..., n) of equal torques (``split`` 'torque') or of equal travel
     ('travel', torques in inverse proportion to the springs; module docstring) for the springs
     ``kappa`` (2, ..., n) = K_bar_i / K_bar_hat_i; ``kbar_hat`` (2, n): K_bar_hat_i (2.10).
     kappa = 1 gives s_i = K_bar_hat_T / (2 K_bar_hat_i) for 'torque': 1 for equal model
-    springs, for either split."""
+    springs, for either split. ValueError for any other split ('windup' has no shares to set:
+    s_i = 1)."""
+    if split not in ('torque', 'travel'):
+        raise ValueError(f"balanced_shares: split must be 'torque' or 'travel', got {split!r}")
     kappa = np.asarray(kappa, float)
     K = np.asarray(kbar_hat, float).reshape((2,) + (1,) * (kappa.ndim - 2) + (-1,))
     if split == 'torque':
