@@ -22,7 +22,8 @@ Sections (each can be chosen with ``--only``):
   torque limit can bring it within 2e-2 rad of q_d by t = 1 s at all, and one with equal
   windups (3.7), and rlfj_sim.failure_bound of each plant that misses the failure figure
   whether actuator 1 alone can bring it within 5e-2 rad by t = 4 s after the paper's equal
-  share (3.7).
+  share (3.7). ``--failing-actuator 1`` fails actuator 1 instead of 2 in the failure runs
+  (the mirror case; the law and the box are symmetric in the two actuators).
 * ``two_link``: config/two_link.yaml (nominal plant), the paper-setting figures.
 * ``baseline``: the robust law against the 'pd_gravity' baseline on the worst random plant.
 * ``ros``: ``--config`` and the 2-link config through the ROS closed loop (``bringup``: real
@@ -156,13 +157,15 @@ def acceptance_plants(pp: Mapping, box: Box):
     return random_plants(pp, RANDOM_PLANTS, SEED, box) + corner_plants(pp, box)
 
 
-def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int) -> list[tuple[str, dict, dict]]:
+def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int, failing: int = 2
+                ) -> list[tuple[str, dict, dict]]:
     """(name, both, fail) of every plant of ``plants`` under ``cp``: one batch run
-    (:func:`rlfj_sim.batch.simulate_batch`, each run equal to :func:`pair`'s) per scenario."""
+    (:func:`rlfj_sim.batch.simulate_batch`, each run equal to :func:`pair`'s) per scenario;
+    in 'fail' actuator ``failing`` (2: the paper's) of every joint fails at 3 s."""
     n = len(pp['joints'])
     scales = np.array([[np.broadcast_to(np.asarray(scale[name], float), (n,))
                         for name in UNCERTAIN] for _, _, scale in plants])
-    faults = paper_failure(pp['joints'])
+    faults = paper_failure(pp['joints'], failing)
     both, fail = (simulate_batch(pp, cp, gain_row(cp)[None], scales, f, workers=workers)
                   for f in ((), faults))
     return [(name, {k: v[0, i] for k, v in both.items()}, {k: v[0, i] for k, v in fail.items()})
@@ -215,7 +218,8 @@ def section_nominal(rep: Report, config: Path) -> None:
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
                    workers: int, verbose: bool = True, true_model: bool = False,
                    limit: bool = True, bound: bool = False,
-                   true_model_at: float | None = None) -> tuple[str, Mapping] | None:
+                   true_model_at: float | None = None, failing: int = 2
+                   ) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
     rating = max(pp['torque_limit_Nm'])
     if not limit:
@@ -225,10 +229,11 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
           + (f' + the {2 ** len(box.uncertain())} corners of the box' if corners else '')
           + f', {workers} processes; uncertain +/-{cp["uncertainty"]:g}: '
           + ', '.join(box.uncertain())
-          + ('' if limit else '; WITHOUT any torque limit (plant or command clip)'))
+          + ('' if limit else '; WITHOUT any torque limit (plant or command clip)')
+          + ('' if failing == 2 else f'; "fail": actuator {failing} fails at 3 s, not 2'))
     plants = random_plants(pp, count, seed, box) + (corner_plants(pp, box) if corners else [])
     t0 = time.perf_counter()
-    results = batch_pairs(pp, cp, plants, workers)
+    results = batch_pairs(pp, cp, plants, workers, failing)
     print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '
           '(batch simulator' + (', one law per length measured for the runs rebuilt on it'
                                 if cp['identify_link_length'] else '') + ')')
@@ -258,7 +263,7 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
         print(f'  commands beyond the {rating:g} N m rating over [1, 10] s: {beyond} of '
               f'{len(results)} plants; the largest {largest(big):.4g} N m ({big[0]})')
     if div and limit:
-        print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers)}')
+        print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers, failing)}')
     if bound and len(good) < len(results):
         failing = [p for p in plants if p[0] not in good]
         late = [p for p in plants if p[0] in {r[0] for r in results
@@ -366,11 +371,11 @@ def without_torque_limit(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
             dict(cp, command_limit_Nm=[1e9] * len(cp['command_limit_Nm'])))
 
 
-def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int) -> str:
+def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int, failing: int = 2) -> str:
     """Why the diverged plants diverge: run them again with neither the plant's torque limit
     nor the controller's command clip. A plant that diverges then too has a closed loop that is
     unstable on it (the gains' doing); one that does not diverges through saturation."""
-    still = [r[0] for r in batch_pairs(*without_torque_limit(pp, cp), plants, workers)
+    still = [r[0] for r in batch_pairs(*without_torque_limit(pp, cp), plants, workers, failing)
              if diverged(r[1], r[2])]
     return (f'of the {len(plants)} diverged, without any torque limit (plant or command clip): '
             f'{len(still)} diverge still (loop unstable on the plant), {len(plants) - len(still)}'
@@ -547,7 +552,15 @@ def main(argv=None) -> int:
     ap.add_argument('--no-torque-limit', action='store_true',
                     help='robust section: every plant without any torque limit (plant limit and '
                          'command clip off): does the closed loop itself stay stable on it?')
+    ap.add_argument('--failing-actuator', type=int, choices=(1, 2), default=2,
+                    help="robust section: the actuator of every joint that fails at 3 s in the "
+                         "'fail' runs (default 2, the paper's scenario; 1 is its mirror case, "
+                         "with the same figures and limits)")
     args = ap.parse_args(argv)
+    if args.failing_actuator != 2 and (args.bound or args.true_model
+                                       or args.true_model_at is not None):
+        ap.error('--failing-actuator 1 goes with none of --bound, --true-model, '
+                 '--true-model-at: they run actuator 2 failing (the paper\'s scenario)')
     only = set(args.only or ('nominal', 'robust', 'two_link', 'baseline', 'ros'))
     rcfg = args.robust_config
     rep = Report()
@@ -560,7 +573,8 @@ def main(argv=None) -> int:
             worst = section_robust(rep, rcfg, args.plants, args.seed, not args.no_corners,
                                    args.workers, true_model=args.true_model,
                                    limit=not args.no_torque_limit, bound=args.bound,
-                                   true_model_at=args.true_model_at)
+                                   true_model_at=args.true_model_at,
+                                   failing=args.failing_actuator)
         else:
             worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
     if 'two_link' in only:

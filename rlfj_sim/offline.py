@@ -94,12 +94,14 @@ def simulate(plant_params: Mapping, controller_params: Mapping,
     return Trace(list(plant_params['joints']), t, x, applied, command, e_L, applied_faults)
 
 
-PAPER_FAILURE = '*:2@3.0'     # the paper's Fig. 3: actuator 2 of every joint fails at 3 s
+PAPER_FAILURE_S = 3.0         # the paper's Fig. 3: actuator 2 of every joint fails at 3 s
+PAPER_FAILURE = f'*:2@{PAPER_FAILURE_S:g}'
 
 
-def paper_failure(joints: Sequence[str]) -> list[FaultAction]:
-    """The paper's Fig. 3 scenario (:data:`PAPER_FAILURE`) for these joints."""
-    return parse_faults(PAPER_FAILURE, joints)
+def paper_failure(joints: Sequence[str], actuator: int = 2) -> list[FaultAction]:
+    """The paper's Fig. 3 scenario (:data:`PAPER_FAILURE`) for these joints; ``actuator`` 1
+    fails the other actuator of every joint at the same time instead (the mirror case)."""
+    return parse_faults(f'*:{actuator}@{PAPER_FAILURE_S:g}', joints)
 
 
 def parse_fault(text: str, joints: Sequence[str]) -> FaultAction:

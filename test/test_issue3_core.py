@@ -406,3 +406,21 @@ def test_check_without_torque_limit_runs_every_plant_unclipped(capsys):
     out = capsys.readouterr().out
     assert 'WITHOUT any torque limit (plant or command clip)' in out
     assert 'diverge still' not in out and code == 0, out
+
+
+def test_actuator_1_failing_mirrors_actuator_2_failing():
+    """check_issue3 --failing-actuator 1: the law and the box are symmetric in the two
+    actuators, so actuator 1 failing on a corner gives the figures of actuator 2 failing on its
+    mirror (J, B and K of the actuators swapped). corner+++----+ (J_1 heavy, K_1 soft, K_2
+    stiff) is one of the two that touch the limit just after the failure (until 3.13 s).
+    Measured over 10 s: equal to 3e-8 relative (the sums' order); actuator 2 failing on the
+    mirror corner gives 0.033 rad instead of 0.0096. Runs of 5 s here (max|e_L| over [4, 5] s)."""
+    from rlfj_sim.check_issue3 import batch_pairs, corner_plants
+    pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=5.0)
+    cp = node_params(CONFIG / 'robust.yaml', 'controller')
+    named = {c[0]: c for c in corner_plants(pp, bnd.Box.from_params(cp))}
+    (_, both2, fail2), = batch_pairs(pp, cp, [named['corner+++----+']], 1, failing=2)
+    (_, both1, fail1), = batch_pairs(pp, cp, [named['corner++-+--+-']], 1, failing=1)
+    assert both1['max_e_1_10'] == pytest.approx(both2['max_e_1_10'], rel=1e-6)
+    assert fail1['max_e_4_10'] == pytest.approx(fail2['max_e_4_10'], rel=1e-6)
+    assert 3.1 < fail1['last_at_limit_s'] == pytest.approx(fail2['last_at_limit_s'], abs=1e-9)
