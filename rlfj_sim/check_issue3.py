@@ -218,7 +218,7 @@ def section_nominal(rep: Report, config: Path) -> None:
 def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bool,
                    workers: int, verbose: bool = True, true_model: bool = False,
                    limit: bool = True, bound: bool = False,
-                   true_model_at: float | None = None, failing: int = 2
+                   true_model_at: float | None = None, failing_actuator: int = 2
                    ) -> tuple[str, Mapping] | None:
     pp, cp = load(config)
     rating = max(pp['torque_limit_Nm'])
@@ -230,10 +230,11 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
           + f', {workers} processes; uncertain +/-{cp["uncertainty"]:g}: '
           + ', '.join(box.uncertain())
           + ('' if limit else '; WITHOUT any torque limit (plant or command clip)')
-          + ('' if failing == 2 else f'; "fail": actuator {failing} fails at 3 s, not 2'))
+          + ('' if failing_actuator == 2
+             else f'; "fail": actuator {failing_actuator} fails at 3 s, not 2'))
     plants = random_plants(pp, count, seed, box) + (corner_plants(pp, box) if corners else [])
     t0 = time.perf_counter()
-    results = batch_pairs(pp, cp, plants, workers, failing)
+    results = batch_pairs(pp, cp, plants, workers, failing_actuator)
     print(f'  {len(plants)} plants x 2 runs in {time.perf_counter() - t0:.0f} s wall '
           '(batch simulator' + (', one law per length measured for the runs rebuilt on it'
                                 if cp['identify_link_length'] else '') + ')')
@@ -263,7 +264,8 @@ def section_robust(rep: Report, config: Path, count: int, seed: int, corners: bo
         print(f'  commands beyond the {rating:g} N m rating over [1, 10] s: {beyond} of '
               f'{len(results)} plants; the largest {largest(big):.4g} N m ({big[0]})')
     if div and limit:
-        print(f'  {unlimited_split(pp, cp, [p for p in plants if p[0] in div], workers, failing)}')
+        diverged_plants = [p for p in plants if p[0] in div]
+        print(f'  {unlimited_split(pp, cp, diverged_plants, workers, failing_actuator)}')
     if bound and len(good) < len(results):
         failing = [p for p in plants if p[0] not in good]
         late = [p for p in plants if p[0] in {r[0] for r in results
@@ -574,7 +576,7 @@ def main(argv=None) -> int:
                                    args.workers, true_model=args.true_model,
                                    limit=not args.no_torque_limit, bound=args.bound,
                                    true_model_at=args.true_model_at,
-                                   failing=args.failing_actuator)
+                                   failing_actuator=args.failing_actuator)
         else:
             worst = section_robust(Report(), rcfg, args.plants, args.seed, False, args.workers)
     if 'two_link' in only:

@@ -424,3 +424,11 @@ def test_actuator_1_failing_mirrors_actuator_2_failing():
     assert both1['max_e_1_10'] == pytest.approx(both2['max_e_1_10'], rel=1e-6)
     assert fail1['max_e_4_10'] == pytest.approx(fail2['max_e_4_10'], rel=1e-6)
     assert 3.1 < fail1['last_at_limit_s'] == pytest.approx(fail2['last_at_limit_s'], abs=1e-9)
+
+
+def test_failing_actuator_1_is_refused_with_the_bounds_of_actuator_2_failing(capsys):
+    from rlfj_sim.check_issue3 import main
+    with pytest.raises(SystemExit) as stop:
+        main(['--only', 'robust', '--failing-actuator', '1', '--bound'])
+    assert stop.value.code == 2
+    assert '--failing-actuator 1 goes with none of --bound' in capsys.readouterr().err
