@@ -401,13 +401,25 @@ def test_fault_service_double_failure_both_actuators_and_restore(tmp_path, ros_n
 
 # --- 4. crashes ------------------------------------------------------------------------------
 
-def running_loop(tmp_path, node_process, spin, mode: str, cmds: Collect):
+#: The environment of node processes that talk to a successor of a SIGKILLed one: Fast DDS over
+#: UDP only. With its default shared-memory transport (Fast DDS 2.14.5 here), a controller
+#: started after one was SIGKILLed got no state for 60 s, in 1 of 5 runs of this file beside 2
+#: busy loops. It logged its start-up, the plant published on (this test's node took 28667 of
+#: its states meanwhile), and no command came. This is the middleware's failure, not the
+#: nodes': Fast DDS's own issues on SIGKILLed participants and shared memory, e.g.
+#: eProsima/Fast-DDS#3759 and #5469. README, "Reliability", tells users the same.
+UDP_ONLY = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+
+
+def running_loop(tmp_path, node_process, spin, mode: str, cmds: Collect,
+                 env: dict[str, str] | None = None):
     """A controller and a plant of paper.yaml in ``mode``, running on (no duration), past the
-    first 300 commands that ``cmds`` (the test node's) took: (controller, plant, their args)."""
+    first 300 commands that ``cmds`` (the test node's) took: (controller, plant, their args);
+    ``env``: added to the nodes' environment."""
     config = lockstep_plant_config(tmp_path, duration_s=0.0, mode=mode, start_subscribers=1)
     args = ['--ros-args', '--params-file', config]
-    ctl = node_process(CONTROLLER, args)
-    plant = node_process(PLANT, args)
+    ctl = node_process(CONTROLLER, args, env=env)
+    plant = node_process(PLANT, args, env=env)
     wait_log(plant, 'starting at t = 0', timeout=30)
     wait_until(lambda: len(cmds.msgs) > 300, 20, spin, '300 commands')
     return ctl, plant, args
@@ -441,12 +453,14 @@ def test_ctrl_c_of_the_controller_alone_stops_it_while_the_plant_runs_on(
 
 def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_node,
                                                                node_process):
+    """The nodes run over UDP only (UDP_ONLY: Fast DDS's shared memory can leave the successor
+    of a SIGKILLed node deaf); this test's node keeps the default transports."""
     from rlfj_msgs.msg import MotorCommand
 
     node, spin = ros_node
     mstates = Collect(node, wire.JointState, wire.MOTOR_STATES)
     cmds = Collect(node, MotorCommand, wire.MOTOR_COMMANDS)
-    ctl, plant, args = running_loop(tmp_path, node_process, spin, 'realtime', cmds)
+    ctl, plant, args = running_loop(tmp_path, node_process, spin, 'realtime', cmds, UDP_ONLY)
 
     # The controller dies: the plant keeps integrating, with zero torque after its timeout.
     ctl.proc.kill()
@@ -456,7 +470,7 @@ def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_nod
         spin()
     n_cmd, n_states = len(cmds.msgs), len(mstates.msgs)
     time.sleep(0.5)
-    ctl2 = node_process(CONTROLLER, args)
+    ctl2 = node_process(CONTROLLER, args, env=UDP_ONLY)
 
     def restart() -> str:              # what each side did, should the plant not see it
         return (f'plant:\n{plant.output()[-3000:]}\n--- the new controller:\n'
@@ -503,7 +517,7 @@ def test_controller_and_plant_killed_and_restarted_in_realtime(tmp_path, ros_nod
     wait_until(lambda: any(list(c.u_m1) == [0.0] and list(c.u_m2) == [0.0]
                            for c in cmds.msgs[n_cmd:]), 15, spin, 'the zero command')
     n_cmd = len(cmds.msgs)
-    wait_log(node_process(PLANT, args), 'starting at t = 0', timeout=30)
+    wait_log(node_process(PLANT, args, env=UDP_ONLY), 'starting at t = 0', timeout=30)
     wait_until(lambda: len(cmds.msgs) > n_cmd + 200, 20, spin, 'commands for the new plant')
     first = cmds.msgs[n_cmd]
     assert first.header.stamp.sec == 0 and finite_commands(cmds.msgs)
