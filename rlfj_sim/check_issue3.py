@@ -157,15 +157,15 @@ def acceptance_plants(pp: Mapping, box: Box):
     return random_plants(pp, RANDOM_PLANTS, SEED, box) + corner_plants(pp, box)
 
 
-def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int, failing: int = 2
+def batch_pairs(pp: Mapping, cp: Mapping, plants, workers: int, failing_actuator: int = 2
                 ) -> list[tuple[str, dict, dict]]:
     """(name, both, fail) of every plant of ``plants`` under ``cp``: one batch run
     (:func:`rlfj_sim.batch.simulate_batch`, each run equal to :func:`pair`'s) per scenario;
-    in 'fail' actuator ``failing`` (2: the paper's) of every joint fails at 3 s."""
+    in 'fail' actuator ``failing_actuator`` (2: the paper's) of every joint fails at 3 s."""
     n = len(pp['joints'])
     scales = np.array([[np.broadcast_to(np.asarray(scale[name], float), (n,))
                         for name in UNCERTAIN] for _, _, scale in plants])
-    faults = paper_failure(pp['joints'], failing)
+    faults = paper_failure(pp['joints'], failing_actuator)
     both, fail = (simulate_batch(pp, cp, gain_row(cp)[None], scales, f, workers=workers)
                   for f in ((), faults))
     return [(name, {k: v[0, i] for k, v in both.items()}, {k: v[0, i] for k, v in fail.items()})
@@ -373,11 +373,13 @@ def without_torque_limit(pp: Mapping, cp: Mapping) -> tuple[dict, dict]:
             dict(cp, command_limit_Nm=[1e9] * len(cp['command_limit_Nm'])))
 
 
-def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int, failing: int = 2) -> str:
+def unlimited_split(pp: Mapping, cp: Mapping, plants, workers: int,
+                    failing_actuator: int = 2) -> str:
     """Why the diverged plants diverge: run them again with neither the plant's torque limit
     nor the controller's command clip. A plant that diverges then too has a closed loop that is
     unstable on it (the gains' doing); one that does not diverges through saturation."""
-    still = [r[0] for r in batch_pairs(*without_torque_limit(pp, cp), plants, workers, failing)
+    still = [r[0] for r in batch_pairs(*without_torque_limit(pp, cp), plants, workers,
+                                       failing_actuator)
              if diverged(r[1], r[2])]
     return (f'of the {len(plants)} diverged, without any torque limit (plant or command clip): '
             f'{len(still)} diverge still (loop unstable on the plant), {len(plants) - len(still)}'

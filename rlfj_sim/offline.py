@@ -95,13 +95,21 @@ def simulate(plant_params: Mapping, controller_params: Mapping,
 
 
 PAPER_FAILURE_S = 3.0         # the paper's Fig. 3: actuator 2 of every joint fails at 3 s
-PAPER_FAILURE = f'*:2@{PAPER_FAILURE_S:g}'
+
+
+def paper_failure_text(actuator: int = 2) -> str:
+    """The ``--fail`` text of the paper's Fig. 3 scenario, ``actuator`` of every joint failing
+    at PAPER_FAILURE_S (1: the mirror case)."""
+    return f'*:{actuator}@{PAPER_FAILURE_S:g}'
+
+
+PAPER_FAILURE = paper_failure_text()
 
 
 def paper_failure(joints: Sequence[str], actuator: int = 2) -> list[FaultAction]:
     """The paper's Fig. 3 scenario (:data:`PAPER_FAILURE`) for these joints; ``actuator`` 1
     fails the other actuator of every joint at the same time instead (the mirror case)."""
-    return parse_faults(f'*:{actuator}@{PAPER_FAILURE_S:g}', joints)
+    return parse_faults(paper_failure_text(actuator), joints)
 
 
 def parse_fault(text: str, joints: Sequence[str]) -> FaultAction:

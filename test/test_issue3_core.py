@@ -419,8 +419,8 @@ def test_actuator_1_failing_mirrors_actuator_2_failing():
     pp = dict(node_params(CONFIG / 'robust.yaml', 'plant'), duration_s=5.0)
     cp = node_params(CONFIG / 'robust.yaml', 'controller')
     named = {c[0]: c for c in corner_plants(pp, bnd.Box.from_params(cp))}
-    (_, both2, fail2), = batch_pairs(pp, cp, [named['corner+++----+']], 1, failing=2)
-    (_, both1, fail1), = batch_pairs(pp, cp, [named['corner++-+--+-']], 1, failing=1)
+    (_, both2, fail2), = batch_pairs(pp, cp, [named['corner+++----+']], 1, failing_actuator=2)
+    (_, both1, fail1), = batch_pairs(pp, cp, [named['corner++-+--+-']], 1, failing_actuator=1)
     assert both1['max_e_1_10'] == pytest.approx(both2['max_e_1_10'], rel=1e-6)
     assert fail1['max_e_4_10'] == pytest.approx(fail2['max_e_4_10'], rel=1e-6)
     assert 3.1 < fail1['last_at_limit_s'] == pytest.approx(fail2['last_at_limit_s'], abs=1e-9)

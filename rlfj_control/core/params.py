@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
+from .shares import SPLITS
+
 
 class ParameterError(ValueError):
     """A parameter value broke the rule of its spec; the message names both."""
@@ -440,7 +442,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + (
               'windows (core/motor_fit.py); a '
               "joint whose actuator failed in the window, or whose fit never narrows, keeps the "
               "model's springs. The log says what was fitted, over how long, or why not.",
-              choices=('windup', 'torque', 'travel'),
+              choices=tuple(SPLITS),
               extra_rule="'torque' and 'travel' need failure_share_s > 0 and startup_s > 0",
               needs=lambda v, p: v == 'windup' or (p['failure_share_s'] > 0.0
                                                    and p['startup_s'] > 0.0)),
